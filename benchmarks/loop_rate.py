@@ -79,7 +79,8 @@ def main() -> None:
     look = f"{width}x{height} at {FPS[args.task]} fps" if args.render else "no rendering"
     print(f"{args.task} ({look}, {args.episodes} episodes, {args.workers} worker(s), pc_success {pc_success:.0f}):")
     print(f"  closed loop:           {loop:6.2f} simulated s per wall s (all workers together)")
-    print(f"  raw physics + render:  {raw:6.2f} simulated s per wall s (one process)")
+    raw_name = "raw physics + render:" if args.render else "raw physics:"
+    print(f"  {raw_name:<22} {raw:6.2f} simulated s per wall s (one process)")
     print(f"  the loop keeps {100 * loop / raw / args.workers:.0f}% of the raw rate per worker")
 
 

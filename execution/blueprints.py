@@ -26,9 +26,6 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
-import mujoco
-
 from learning.itbn_policy import Decision
 from execution.observers import Window
 from execution.runtime import EpisodeHook, PolicySnapshot, Session
@@ -58,16 +55,6 @@ def format_decision(decision: Decision, snapshot: PolicySnapshot | None) -> str:
     if decision.kind == "action" and snapshot is not None and snapshot.candidates:
         line += "; candidates: " + ", ".join(f"{event} {p:.3f}" for event, p in snapshot.candidates.items())
     return line
-
-
-def pose_parts(pose) -> tuple[np.ndarray, np.ndarray]:
-    """(position, quaternion w x y z) of a pose given as a 4x4 matrix or as such a pair."""
-    if isinstance(pose, np.ndarray) and pose.shape == (4, 4):
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(pose[:3, :3]).reshape(-1))
-        return pose[:3, 3], quat
-    position, quat = pose
-    return np.asarray(position, float), np.asarray(quat, float)
 
 
 class RolloutRecorder(EpisodeHook):
@@ -132,7 +119,7 @@ class TeaRecorder(RolloutRecorder):
         super().frame(t, image)
         for arm, poses in self.session.world.gripper_poses().items():
             for kind in ("target", "actual"):
-                self.recorder.pose(t, f"world/{arm}_gripper/{kind}", *pose_parts(poses[kind]))
+                self.recorder.pose_matrix(t, f"world/{arm}_gripper/{kind}", poses[kind])
 
     def finish(self, session) -> None:
         self.lane("timeline/robot", [(r.label if r.success else f"{r.label} (failed)", r.start_s, r.end_s)

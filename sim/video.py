@@ -27,6 +27,9 @@ class VideoWriter:
         # yuv444p keeps colours exact enough for perception; crf 18 is visually lossless.
         self._stream.pix_fmt = "yuv444p"
         self._stream.options = {"crf": str(crf), "preset": "veryfast"}
+        # One encoder thread: x264's frame threading makes the bytes depend on the thread count,
+        # which defaults to the machine's cores; one thread gives the same file on any machine.
+        self._stream.codec_context.thread_count = 1
         self.frames = 0
 
     def write(self, frame: np.ndarray) -> None:

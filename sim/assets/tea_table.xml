@@ -187,7 +187,7 @@
       <geom name="sugar" class="liquid" type="cylinder" pos="0 0 0.016" size="0.041 0.012" material="sugar"/>
     </body>
 
-    <body name="spoon" pos="0.52 0.22 0.75" quat="0.7071068 0 0 0.7071068">
+    <body name="spoon" pos="0.54 0.23 0.75" quat="0.7071068 0 0 0.7071068">
       <freejoint name="spoon"/>
       <geom name="spoon_handle" class="prop" type="box" pos="-0.025 0 0.006" size="0.06 0.008 0.006"
         material="silver" density="2000"/>
@@ -197,7 +197,7 @@
         material="sugar" rgba="0.98 0.98 0.97 0"/>
     </body>
 
-    <body name="milk_jug" pos="0.24 0.13 0.75">
+    <body name="milk_jug" pos="0.22 0.09 0.75">
       <freejoint name="milk_jug"/>
       <geom name="milk_jug_body" class="prop" type="cylinder" pos="0 0 0.05" size="0.03 0.05" material="milk_jug"
         density="900"/>

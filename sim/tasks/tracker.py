@@ -136,12 +136,18 @@ class DualArmTracker:
         return {arm: float(np.linalg.norm(self.commanded_pose(arm).translation() - targets[arm].translation()))
                 for arm in ARMS}
 
-    def reach_error(self, arm: str, targets: list[mink.SE3], iterations: int = 80,
-                    step: float = 0.05) -> list[tuple[float, float]]:
+    def reach_error(self, arm: str, targets: list[mink.SE3], iterations: int = 80, step: float = 0.05,
+                    waypoints: int = 8, waypoint_iterations: int = 6) -> list[tuple[float, float]]:
         """Whether ``arm`` can reach ``targets`` in turn from the commanded pose, without moving.
 
-        Returns (position m, rotation rad) errors at each target after up to ``iterations`` IK
-        steps each; the commanded configuration is left as it was.
+        The check follows the path the tracker will take: from each pose to the next it passes
+        ``waypoints`` poses of the SE(3) interpolation (``waypoint_iterations`` IK steps each),
+        then converges on the target with up to ``iterations`` steps. Jumping straight to a
+        distant target instead can leave the static IK at a joint limit the smooth motion never
+        meets (a pour pose back to the pitcher's place reported 11 cm out of reach).
+
+        Returns (position m, rotation rad) errors at each target; the commanded configuration is
+        left as it was.
         """
         start = self.configuration.q.copy()
         scratch = mink.Configuration(self.model, start)
@@ -150,16 +156,24 @@ class DualArmTracker:
         hold = mink.FrameTask(tool_site(other), "site", position_cost=1.0, orientation_cost=1.0)
         hold.set_target_from_configuration(scratch)
         limits = self.limits[:2]
-        errors = []
-        for target in targets:
+        previous = scratch.get_transform_frame_to_world(tool_site(arm), "site")
+
+        def solve(target: mink.SE3, steps: int) -> None:
             task.set_target(target)
-            for _ in range(iterations):
+            for _ in range(steps):
                 velocity = mink.solve_ik(scratch, [task, hold, self.posture], step, self.config.solver,
                                          damping=1e-6, limits=limits)
                 scratch.integrate_inplace(velocity, step)
                 error = task.compute_error(scratch)
                 if np.linalg.norm(error[:3]) < 0.001 and np.linalg.norm(error[3:]) < 0.01:
                     break
+
+        errors = []
+        for target in targets:
+            for j in range(1, waypoints):
+                solve(previous.interpolate(target, j / waypoints), waypoint_iterations)
+            solve(target, iterations)
             error = task.compute_error(scratch)
             errors.append((float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))))
+            previous = target
         return errors

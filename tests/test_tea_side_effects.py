@@ -1,0 +1,65 @@
+"""A skill acts on its own objects only: placements where an earlier version of a skill turned
+the oven knob, knocked the milk jug over or reported a reachable pose as out of reach.
+
+The placements are the layouts of tea rollout episodes (``tlfd rollout tea --seed 0``) that
+failed in the 100-episode oracle run before the skills were fixed: episode 5 (the pitcher,
+pouring, brushed the knob back to off), 17, 43 and 94 (the reach check jumped from pose to
+pose and stuck at a joint limit: "9 to 11 cm out of reach"), 69 and 89 (the scooping
+spoon's handle swept the milk jug over)."""
+
+import numpy as np
+import pytest
+
+import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
+from execution.rollout import rollout_seeds
+from sim.tasks.tea_effects import EffectParameters
+from sim.tasks.tea_task import CANONICAL_ORDER
+from sim.tasks.tea_world import TeaWorld
+
+
+def rollout_layout(index: int) -> TeaWorld:
+    """The world of tea rollout episode ``index`` (seed 0): its placement and its randomness."""
+    layout, world, _observer = rollout_seeds(0, 100)[index].spawn(3)
+    return TeaWorld(np.random.default_rng(layout), np.random.default_rng(world))
+
+
+def lean_deg(world: TeaWorld, body: str) -> float:
+    return float(np.degrees(np.arccos(np.clip(world.data.body(body).xmat[8], -1.0, 1.0))))
+
+
+def test_reach_check_follows_the_path_so_a_reachable_skill_starts():
+    world = rollout_layout(94)
+    assert world.run_skill("turn_on_oven").success  # leaves the right arm's posture the check starts from
+    world.start_skill("add_water")
+    assert world.skill_running, world.skill_result().reason
+
+
+def test_pouring_leaves_the_oven_knob_where_it_was():
+    world = rollout_layout(5)
+    world.arrange_done(("turn_on_oven",))
+    before = float(world.data.joint("oven_knob").qpos[0])
+    assert before > EffectParameters().knob_on
+    result = world.run_skill("add_water")
+    assert result.success, result.reason
+    assert abs(float(world.data.joint("oven_knob").qpos[0]) - before) < 0.05
+    assert world.task_state()["turn_on_oven"] and not world.task_state()["turn_off_oven"]
+
+
+def test_scooping_sugar_leaves_the_milk_jug_standing():
+    world = rollout_layout(89)
+    world.arrange_done(("turn_on_oven", "add_water", "add_teabag"))
+    result = world.run_skill("add_sugar")
+    assert result.success, result.reason
+    assert lean_deg(world, "milk_jug") < 5.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [5, 17, 69, 89])
+def test_canonical_episode_succeeds_where_it_once_failed(index):
+    world = rollout_layout(index)
+    for label in CANONICAL_ORDER:
+        result = world.run_skill(label)
+        assert result.success, f"{label}: {result.reason}"
+        world.idle(0.5)
+    timeline = world.task_timeline()
+    assert sorted(timeline, key=timeline.get) == list(CANONICAL_ORDER)
