@@ -21,6 +21,8 @@ import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
 from execution.rollout import DEFAULT_SIZE, rollout
+from learning.errors import ModelError
+from learning.itbn_policy import ItbnReasoningModel
 from sim.rendering import SceneRenderer
 from sim.scenes import load_scene, scene_info
 
@@ -71,6 +73,10 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--no-render", dest="render", action="store_false")
     args = parser.parse_args()
+    try:
+        ItbnReasoningModel.load(args.model)  # a bad --model fails here, in one line, before any timing
+    except ModelError as error:
+        raise SystemExit(f"loop_rate: {error}") from None
     width = args.width or DEFAULT_SIZE[args.task][0]
     height = args.height or DEFAULT_SIZE[args.task][1]
     raw = raw_realtime_factor(args.task, width, height, args.render)

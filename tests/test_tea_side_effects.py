@@ -5,7 +5,8 @@ The placements are the layouts of tea rollout episodes (``tlfd rollout tea --see
 failed in the 100-episode oracle run before the skills were fixed: episode 5 (the pitcher,
 pouring, brushed the knob back to off), 17, 43 and 94 (the reach check jumped from pose to
 pose and stuck at a joint limit: "9 to 11 cm out of reach"), 69 and 89 (the scooping
-spoon's handle swept the milk jug over)."""
+spoon's handle swept the milk jug over: layouts with the jug in the scoop's sweep are now drawn
+again, and episode 89's placement is a new one)."""
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ import pytest
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 from execution.rollout import rollout_seeds
 from sim.tasks.tea_effects import EffectParameters
+from sim.tasks.tea_scene import build_tea_spec, scoop_blocked
 from sim.tasks.tea_task import CANONICAL_ORDER
 from sim.tasks.tea_world import TeaWorld
 
@@ -51,6 +53,16 @@ def test_scooping_sugar_leaves_the_milk_jug_standing():
     result = world.run_skill("add_sugar")
     assert result.success, result.reason
     assert lean_deg(world, "milk_jug") < 5.0
+
+
+def test_layouts_keep_the_milk_jug_out_of_the_scoops_sweep():
+    blocked = [scoop_blocked(np.array([0.24 + dx, 0.13 + dy]), np.array([0.38, 0.2]))
+               for dx in (-0.03, 0.0, 0.03) for dy in (-0.03, 0.0, 0.03)]
+    assert any(blocked) and not all(blocked), "the rule excludes part of the ranges, not all of them"
+    for seed in range(40):
+        model = build_tea_spec(np.random.default_rng(seed)).compile()
+        jug, bowl = (model.body(name).pos for name in ("milk_jug", "sugar_bowl"))
+        assert not scoop_blocked(jug, bowl), seed
 
 
 @pytest.mark.slow

@@ -197,7 +197,7 @@
         material="sugar" rgba="0.98 0.98 0.97 0"/>
     </body>
 
-    <body name="milk_jug" pos="0.22 0.09 0.75">
+    <body name="milk_jug" pos="0.24 0.13 0.75">
       <freejoint name="milk_jug"/>
       <geom name="milk_jug_body" class="prop" type="cylinder" pos="0 0 0.05" size="0.03 0.05" material="milk_jug"
         density="900"/>

@@ -13,7 +13,8 @@ what a person teaching the robot by moving its arms would record: a list of keyf
      "note": "..."}              # optional: what the teacher did
 
 An object's frame is its base position and its yaw about world z, as they are when the skill
-starts: a skill taught at one layout replays at another. ``home`` is the arm's home tool pose.
+starts: a skill taught at one layout replays at another. ``home`` is the arm's rest pose, reached
+by a joint-space move to the home joint angles (as a robot's "go home" does), not a Cartesian one.
 The tool site sits between the fingertips, z out of the gripper, y along the closing direction.
 
 Keyframes run one after another, each arm following only its own; ``with_previous`` lets the

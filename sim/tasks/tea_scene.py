@@ -76,6 +76,18 @@ class TeaRandomization:
     """Relative change of the key light's diffuse colour (0.2: from 0.8x to 1.2x)."""
     camera_position: float = 0.004
     """Shift of each camera along world x, y and z, metres."""
+    scoop_clearance: tuple[float, float] = (0.19, 0.07)
+    """A layout is drawn again while the milk jug stands in the sugar scoop's sweep: less than
+    this far behind the sugar bowl along x (towards the robot) and this close to it along y,
+    metres. Scooping moves the spoon's handle and the fingers back over that strip; a teacher
+    would not have put the jug there (in 100 rollouts before the rule, 2 jugs were knocked over)."""
+    max_layout_draws: int = 1000
+
+
+def scoop_blocked(jug_xy: np.ndarray, bowl_xy: np.ndarray, ranges: TeaRandomization = TeaRandomization()) -> bool:
+    """Whether the milk jug at ``jug_xy`` stands in the scoop's sweep of the bowl at ``bowl_xy``."""
+    behind, beside = ranges.scoop_clearance
+    return bool(bowl_xy[0] - jug_xy[0] < behind and abs(bowl_xy[1] - jug_xy[1]) < beside)
 
 
 def build_tea_spec(
@@ -186,14 +198,28 @@ def _robot_home(robot: mujoco.MjSpec) -> tuple[dict[str, float], dict[str, float
 
 
 def _randomize(spec: mujoco.MjSpec, rng: np.random.Generator, ranges: TeaRandomization) -> None:
-    """Draw the object poses, the key light and the camera jitter, in this fixed order."""
-    for name in TEA_OBJECTS:
+    """Draw the object poses, the key light and the camera jitter, in this fixed order.
+
+    The object poses are drawn again, all of them, while the layout breaks a rule of
+    :class:`TeaRandomization` (the scoop's clearance).
+    """
+    nominal = {name: (np.asarray(spec.body(name).pos, dtype=float), np.asarray(spec.body(name).quat, dtype=float))
+               for name in TEA_OBJECTS}
+    for _ in range(ranges.max_layout_draws):
+        drawn = {}
+        for name in TEA_OBJECTS:
+            shift = rng.uniform(-ranges.object_xy, ranges.object_xy, size=2)
+            yaw = rng.uniform(-ranges.object_yaw, ranges.object_yaw)
+            drawn[name] = (nominal[name][0] + np.array([shift[0], shift[1], 0.0]), yaw)
+        if not scoop_blocked(drawn["milk_jug"][0], drawn["sugar_bowl"][0], ranges):
+            break
+    else:
+        raise ValueError(f"no layout within {ranges.max_layout_draws} draws keeps the scoop's clearance")
+    for name, (position, yaw) in drawn.items():
         body = spec.body(name)
-        shift = rng.uniform(-ranges.object_xy, ranges.object_xy, size=2)
-        body.pos = np.asarray(body.pos) + np.array([shift[0], shift[1], 0.0])
-        yaw = rng.uniform(-ranges.object_yaw, ranges.object_yaw)
+        body.pos = position
         turn = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-        body.quat = _quat_multiply(turn, body.quat)
+        body.quat = _quat_multiply(turn, nominal[name][1])
 
     light = spec.light("key_light")
     direction = np.asarray(light.dir, dtype=float)

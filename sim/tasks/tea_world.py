@@ -94,6 +94,7 @@ class _Segment:
     grasp: str | None  # the body grasped when the segment ends
     releases: bool
     note: str
+    homing: bool = False  # back to rest: a joint-space move (see DualArmTracker.set_joint_target)
 
 
 @dataclass
@@ -110,6 +111,7 @@ class _RunningSkill:
     ik_stall_s: dict = field(default_factory=lambda: dict.fromkeys(ARMS, 0.0))
     follow_stall_s: dict = field(default_factory=lambda: dict.fromkeys(ARMS, 0.0))
     no_solution_ticks: int = 0
+    homing_from: dict = field(default_factory=dict)  # (arm, keyframe index) -> joint angles at its start
 
 
 @lru_cache(maxsize=None)
@@ -305,7 +307,7 @@ class TeaWorld:
             segments[k.arm].append(_Segment(
                 i, k.arm, start, start + k.duration / speed, pose[k.arm], target, gripper_from, gripper_to,
                 k.frame if k.gripper_closed and not closed[k.arm] else None,
-                closed[k.arm] and not k.gripper_closed, k.note))
+                closed[k.arm] and not k.gripper_closed, k.note, k.frame == HOME_FRAME))
             pose[k.arm], closed[k.arm] = target, k.gripper_closed
         return segments
 
@@ -342,9 +344,17 @@ class TeaWorld:
                 if not done:
                     continue  # this arm's first keyframe has not started
                 target, gripper = done[-1].pose_to, done[-1].gripper_to
+                self.tracker.set_joint_target(arm, self.tracker.home_arm_q(arm) if done[-1].homing else None)
             else:
                 phase = (elapsed - current.start) / (current.end - current.start)
-                target = smooth_pose(current.pose_from, current.pose_to, phase)
+                if current.homing:
+                    start = skill.homing_from.setdefault((arm, current.index), self.tracker.arm_q(arm))
+                    joints = start + float(minimum_jerk(phase)) * (self.tracker.home_arm_q(arm) - start)
+                    self.tracker.set_joint_target(arm, joints)
+                    target = self.tracker.pose_at(arm, joints)
+                else:
+                    self.tracker.set_joint_target(arm, None)
+                    target = smooth_pose(current.pose_from, current.pose_to, phase)
                 gripper = current.gripper_from + float(minimum_jerk(phase)) * (current.gripper_to - current.gripper_from)
             if skill.tremor_amplitude > 0:
                 phases = skill.tremor_phase[a]
@@ -406,3 +416,5 @@ class TeaWorld:
         self._result = SkillResult(skill.label, success, reason, skill.start_s, self.t,
                                    float(errors.mean()), float(errors.max()))
         self._skill = None
+        for arm in ARMS:
+            self.tracker.set_joint_target(arm, None)

@@ -42,6 +42,7 @@ class TrackerConfig:
     position_cost: float = 1.0
     orientation_cost: float = 0.5
     posture_cost: float = 1e-3  # MEASURED.md: 1e-2 pinned to home stalls at 1-2 mm
+    joint_target_cost: float = 1.0  # an arm moving in joint space (back to rest): its posture weight
     joint_speed: float = 2.5  # rad/s for every arm joint (the real YuMi's are 3-6 rad/s)
     damping: float = 1e-5
     arm_clearance: float = 0.01  # metres kept between the two arms
@@ -91,8 +92,14 @@ class DualArmTracker:
         self.home_q = home
         self.frame_tasks = {arm: mink.FrameTask(tool_site(arm), "site", position_cost=config.position_cost,
                                                 orientation_cost=config.orientation_cost) for arm in ARMS}
-        self.posture = mink.PostureTask(self.model, cost=config.posture_cost)
+        self._arm_qpos = {arm: np.array([self._qpos_address[j] for j in arm_joints(arm)]) for arm in ARMS}
+        self._arm_dofs = {arm: np.array([int(self.model.jnt_dofadr[self.model.joint(j).id]) for j in arm_joints(arm)])
+                          for arm in ARMS}
+        self._posture_cost = np.full(self.model.nv, config.posture_cost)
+        self._posture_target = home.copy()
+        self.posture = mink.PostureTask(self.model, cost=self._posture_cost)
         self.posture.set_target(home)
+        self._scratch = mink.Configuration(self.model, home)
         speeds = {joint: config.joint_speed for arm in ARMS for joint in arm_joints(arm)}
         left, right = (_collision_geoms(self.model, arm, _ARM_AVOIDANCE_LINKS) for arm in ARMS)
         table = [self.model.geom("table_top").id]
@@ -111,6 +118,41 @@ class DualArmTracker:
     def reset(self) -> None:
         """Command home again."""
         self.configuration.update(self.home_q.copy())
+        for arm in ARMS:
+            self.set_joint_target(arm, None)
+
+    def arm_q(self, arm: str) -> np.ndarray:
+        """The commanded angles of ``arm``'s joints (joint 1 to 7)."""
+        return self.configuration.q[self._arm_qpos[arm]].copy()
+
+    def home_arm_q(self, arm: str) -> np.ndarray:
+        return self.home_q[self._arm_qpos[arm]].copy()
+
+    def pose_at(self, arm: str, arm_q: np.ndarray) -> mink.SE3:
+        """Where ``arm``'s tool site would be with its joints at ``arm_q`` (the other arm as commanded)."""
+        q = self.configuration.q.copy()
+        q[self._arm_qpos[arm]] = arm_q
+        self._scratch.update(q)
+        return self._scratch.get_transform_frame_to_world(tool_site(arm), "site")
+
+    def set_joint_target(self, arm: str, arm_q: np.ndarray | None) -> None:
+        """Track ``arm`` in joint space towards ``arm_q`` as well as its tool target (``None``: stop).
+
+        A move back to rest is a joint-space move: the tool's rest pose alone can leave a long
+        manipulation's posture stuck (after pouring milk near the robot's centre the left elbow
+        sat at its joint limit, 2 cm short of the rest pose, with no Cartesian way round). The
+        caller sets the tool target to :meth:`pose_at` of the same angles, so the two tasks agree
+        and every limit of the QP (speeds, collisions) still holds.
+        """
+        dofs, qpos = self._arm_dofs[arm], self._arm_qpos[arm]
+        if arm_q is None:
+            self._posture_cost[dofs] = self.config.posture_cost
+            self._posture_target[qpos] = self.home_q[qpos]
+        else:
+            self._posture_cost[dofs] = self.config.joint_target_cost
+            self._posture_target[qpos] = arm_q
+        self.posture.set_cost(self._posture_cost)
+        self.posture.set_target(self._posture_target)
 
     def joint_commands(self) -> dict[str, float]:
         """The commanded angle of every arm joint, by scene name."""
