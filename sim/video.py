@@ -3,12 +3,32 @@
 from __future__ import annotations
 
 import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from fractions import Fraction
 from pathlib import Path
 from typing import Iterable
 
 import av
 import numpy as np
+
+
+_ENCODER: ThreadPoolExecutor | None = None
+
+
+def _encoder_thread() -> ThreadPoolExecutor:
+    """The process's one encoding thread, started by the first writer (before any depth is read).
+
+    x264 runs there rather than on the thread that renders: after depth read-backs from the
+    software OpenGL renderer, identical frames encoded on the rendering thread came out as
+    different bytes from one run to the next (measured; RGB-only runs and runs with this thread
+    were byte-exact). A thread starts with the floating-point state of the thread that made it,
+    so it is made once, early, and shared.
+    """
+    global _ENCODER
+    if _ENCODER is None:
+        _ENCODER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="video-encoder")
+        _ENCODER.submit(lambda: None).result()  # start the thread now
+    return _ENCODER
 
 
 class VideoWriter:
@@ -22,7 +42,9 @@ class VideoWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
         self._container = av.open(str(self._tmp), mode="w", format="mp4")
+        self._time_base = Fraction(1, fps)
         self._stream = self._container.add_stream("libx264", rate=Fraction(fps))
+        self._stream.time_base = self._time_base
         self._stream.width, self._stream.height = width, height
         # yuv444p keeps colours exact enough for perception; crf 18 is visually lossless.
         self._stream.pix_fmt = "yuv444p"
@@ -30,22 +52,41 @@ class VideoWriter:
         # One encoder thread: x264's frame threading makes the bytes depend on the thread count,
         # which defaults to the machine's cores; one thread gives the same file on any machine.
         self._stream.codec_context.thread_count = 1
+        # Frames are encoded in order on the process's encoding thread (see _encoder_thread).
+        self._encoder = _encoder_thread()
+        self._pending: list[Future] = []
         self.frames = 0
 
     def write(self, frame: np.ndarray) -> None:
-        packet_frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
-        for packet in self._stream.encode(packet_frame):
-            self._container.mux(packet)
+        packet_frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")  # a copy
+        packet_frame.pts = self.frames
+        packet_frame.time_base = self._time_base
+        self._collect(block=False)
+        self._pending.append(self._encoder.submit(self._encode, packet_frame))
         self.frames += 1
 
-    def close(self) -> Path:
-        for packet in self._stream.encode():
+    def _encode(self, frame: av.VideoFrame | None) -> None:
+        for packet in self._stream.encode(frame):
             self._container.mux(packet)
+
+    def _collect(self, block: bool) -> None:
+        """Raise an encoding error as soon as it is known; with ``block``, wait for every frame."""
+        while self._pending and (block or self._pending[0].done()):
+            self._pending.pop(0).result()
+
+    def close(self) -> Path:
+        self._pending.append(self._encoder.submit(self._encode, None))  # flush
+        self._collect(block=True)
         self._container.close()
         os.replace(self._tmp, self.path)
         return self.path
 
     def abort(self) -> None:
+        for future in self._pending:
+            future.cancel()
+            if not future.cancelled():
+                future.exception()  # wait for the one running; its error does not matter now
+        self._pending.clear()
         self._container.close()
         self._tmp.unlink(missing_ok=True)
 

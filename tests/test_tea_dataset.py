@@ -1,5 +1,6 @@
 """``tlfd generate tea``: labels agree with the task state, determinism, workers, resuming."""
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -76,7 +77,7 @@ def test_an_interrupted_run_resumes_into_the_same_dataset_with_two_workers(seria
     for (labels, frames), (want_labels, want_frames) in zip(_episodes(out), _episodes(root), strict=True):
         assert labels == want_labels, "same seed, same labels, whatever the workers"
         assert frames.shape == want_frames.shape
-        # Known issue: on a loaded machine a resumed episode's frames once differed from the
-        # reference by up to 16 grey levels (mean 0.15) in the second half, with identical labels;
-        # the cause is not found yet, so frames are compared within a tolerance, not by hash.
-        assert np.abs(frames - want_frames).mean() < 1.0, "same seed, (nearly) the same frames"
+        # Exact: with --depth the encoder once gave different bytes for the same frames when it
+        # ran on the rendering thread (sim.video now encodes on a thread of its own).
+        assert hashlib.sha256(frames.tobytes()).hexdigest() == hashlib.sha256(want_frames.tobytes()).hexdigest(), \
+            "same seed, same frames"
