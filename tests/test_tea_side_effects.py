@@ -36,6 +36,15 @@ def test_reach_check_follows_the_path_so_a_reachable_skill_starts():
     assert world.skill_running, world.skill_result().reason
 
 
+def test_reach_check_looks_closer_before_calling_a_pose_near_the_body_out_of_reach():
+    # Episode 57 of the 100-episode oracle run after the fixes above: the milk jug near the
+    # robot's centre; the quick check stalled 1.5 cm short of the first keyframe, then "9.4 cm".
+    world = rollout_layout(57)
+    world.arrange_done(("turn_on_oven", "add_water", "add_teabag", "add_sugar"))
+    world.start_skill("add_milk")
+    assert world.skill_running, world.skill_result().reason
+
+
 def test_pouring_leaves_the_oven_knob_where_it_was():
     world = rollout_layout(5)
     world.arrange_done(("turn_on_oven",))

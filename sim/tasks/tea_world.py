@@ -315,7 +315,12 @@ class TeaWorld:
         for arm, arm_segments in segments.items():
             if not arm_segments:
                 continue
-            errors = self.tracker.reach_error(arm, [s.pose_to for s in arm_segments])
+            targets = [s.pose_to for s in arm_segments]
+            errors = self.tracker.reach_error(arm, targets)
+            if any(position > REACH_TOLERANCE[0] or rotation > REACH_TOLERANCE[1] for position, rotation in errors):
+                # A finer look before giving up: near the robot's own body the quick check's IK can
+                # stall 1-2 cm short of a keyframe and then miss the next by 9 cm (measured).
+                errors = self.tracker.reach_error(arm, targets, iterations=200, waypoints=20, waypoint_iterations=10)
             for segment, (position, rotation) in zip(arm_segments, errors):
                 if position > REACH_TOLERANCE[0] or rotation > REACH_TOLERANCE[1]:
                     return (f"out of reach: the {arm} arm misses keyframe {segment.index} ({segment.note!r}) by "
