@@ -11,6 +11,7 @@ allowed order); the reward is 1 on that step. ``import execution.envs`` register
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any
 
 import gymnasium as gym
@@ -24,7 +25,7 @@ from sim.tasks.tea_task import SUBTASKS
 WAIT = "wait"
 
 
-class PerceptionEnv(gym.Env):
+class PerceptionEnv(gym.Env, ABC):
     """What both environments share: windows as observations, actions started between windows."""
 
     metadata = {"render_modes": ["rgb_array"]}
@@ -49,11 +50,13 @@ class PerceptionEnv(gym.Env):
         self.observation_space = spaces.Dict(observation)
         self.session = None
 
+    @abstractmethod
     def _new_session(self, seed_seq: np.random.SeedSequence, options: dict[str, Any]):
-        raise NotImplementedError
+        """A fresh session of the task (its randomness from ``seed_seq``)."""
 
+    @abstractmethod
     def _success(self) -> bool:
-        raise NotImplementedError
+        """Whether the session has ended successfully."""
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)

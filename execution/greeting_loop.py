@@ -23,8 +23,8 @@ import numpy as np
 
 from learning.dataset import event_label
 from learning.itbn_policy import ItbnPolicy, ItbnReasoningModel
-from execution.observers import Window, build_observer
-from execution.runtime import EpisodeHook, FrameWindows, run_closed_loop
+from execution.observers import Window
+from execution.runtime import EpisodeHook, FrameWindows, episode_record, run_episode
 from sim.tasks.greeting import (
     INVALID_COMBINATIONS, VALID_COMBINATIONS, Participant, SessionPlan, is_valid_response, sample_participants,
 )
@@ -196,21 +196,9 @@ def run_greeting_episode(policy: ItbnPolicy, index: int, seed_seq: np.random.See
     config = policy.config
     session = GreetingSession(scenario, np.random.default_rng(behaviour_seq), np.random.default_rng(layout_seq),
                               config.window_frames, config.stride_frames, width, height, preset, render)
-    try:
-        perceive = build_observer(observer, config.window_min_overlap_frames / session.fps,
-                                  np.random.default_rng(observer_seq), confusion)
-        trace = run_closed_loop(session, policy, perceive, hooks)
-        failure = session.outcome()
-    finally:
-        session.close()
+    trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), confusion, hooks)
     plan = scenario.plan
-    success = not failure
-    return {
-        "episode_ix": index,
-        "seed": int(seed_seq.generate_state(1)[0]),
-        "success": success,
-        "sum_reward": float(success),
-        "max_reward": float(success),
+    return episode_record(index, seed_seq, failure, trace, session.world.t, {
         "actions": [a.label for a in session.world.actions],
         "expected_actions": scenario.expected_actions(),
         "failure": failure or None,
@@ -221,8 +209,4 @@ def run_greeting_episode(policy: ItbnPolicy, index: int, seed_seq: np.random.See
         "non_compliant_style": plan.non_compliant_style or None,
         "action_times_s": [[a.label, round(a.start_s, 6), round(a.end_s, 6)] for a in session.world.actions],
         "response_times_s": None if session.response() is None else [round(v, 6) for v in session.response()],
-        "decisions": trace.decisions,
-        "windows": trace.windows,
-        "windows_misread": trace.windows_misread,
-        "duration_s": round(session.world.t, 6),
-    }
+    })

@@ -20,7 +20,7 @@ import numpy as np
 
 from learning.evaluate import window_class
 from learning.itbn_policy import Decision, ItbnPolicy, ObservationWindow
-from execution.observers import Observer, Window
+from execution.observers import Observer, Window, build_observer
 
 
 class Session(Protocol):
@@ -191,3 +191,36 @@ def run_closed_loop(session: Session, policy: ItbnPolicy, observer: Observer,
     for hook in hooks:
         hook.finish(session)
     return trace
+
+
+def run_episode(session: Session, policy: ItbnPolicy, observer: str, observer_rng: np.random.Generator,
+                confusion: dict[str, dict[str, float]], hooks: Sequence[EpisodeHook] = ()) -> tuple[LoopTrace, str]:
+    """Run ``session`` to its end under ``policy`` with the named observer, then close it.
+
+    Returns the loop's trace and :meth:`Session.outcome` (empty when the episode succeeded)."""
+    try:
+        perceive = build_observer(observer, policy.config.window_min_overlap_frames / session.fps, observer_rng,
+                                  confusion)
+        trace = run_closed_loop(session, policy, perceive, hooks)
+        failure = session.outcome()
+    finally:
+        session.close()
+    return trace, failure
+
+
+def episode_record(index: int, seed_seq: np.random.SeedSequence, failure: str, trace: LoopTrace, duration_s: float,
+                   fields: dict[str, Any]) -> dict[str, Any]:
+    """One ``per_episode`` entry of eval_info.json: LeRobot's keys, the task's ``fields``, the loop's counts."""
+    success = not failure
+    return {
+        "episode_ix": index,
+        "seed": int(seed_seq.generate_state(1)[0]),
+        "success": success,
+        "sum_reward": float(success),
+        "max_reward": float(success),
+        **fields,
+        "decisions": trace.decisions,
+        "windows": trace.windows,
+        "windows_misread": trace.windows_misread,
+        "duration_s": round(duration_s, 6),
+    }

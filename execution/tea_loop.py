@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from learning.itbn_policy import ItbnPolicy
-from execution.observers import Window, build_observer
-from execution.runtime import EpisodeHook, FrameWindows, run_closed_loop
+from execution.observers import Window
+from execution.runtime import EpisodeHook, FrameWindows, episode_record, run_episode
 from sim.rendering import SceneRenderer
 from sim.tasks.tea_dataset import CAMERA
 from sim.tasks.tea_task import allowed_orders, is_allowed
@@ -157,22 +157,10 @@ def run_tea_episode(policy: ItbnPolicy, index: int, seed_seq: np.random.SeedSequ
     config = policy.config
     session = TeaSession(np.random.default_rng(layout_seq), np.random.default_rng(world_seq), config.window_frames,
                          config.stride_frames, width, height, preset, render, max_duration_s)
-    try:
-        perceive = build_observer(observer, config.window_min_overlap_frames / session.fps,
-                                  np.random.default_rng(observer_seq), confusion)
-        trace = run_closed_loop(session, policy, perceive, hooks)
-        failure = session.outcome()
-    finally:
-        session.close()
+    trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), confusion, hooks)
     world = session.world
-    success = not failure
     errors = [[r.tracking_error_mean_m, r.tracking_error_max_m] for r in session.results if r.end_s > r.start_s]
-    return {
-        "episode_ix": index,
-        "seed": int(seed_seq.generate_state(1)[0]),
-        "success": success,
-        "sum_reward": float(success),
-        "max_reward": float(success),
+    return episode_record(index, seed_seq, failure, trace, world.t, {
         "actions": [r.label for r in session.results],
         "failure": failure or None,
         "effects_order": session.effects_order(),
@@ -182,8 +170,4 @@ def run_tea_episode(policy: ItbnPolicy, index: int, seed_seq: np.random.SeedSequ
         "object_poses": session.initial_object_poses,
         "tracking_error_m": {"mean": float(np.mean([e[0] for e in errors])) if errors else None,
                              "max": float(np.max([e[1] for e in errors])) if errors else None},
-        "decisions": trace.decisions,
-        "windows": trace.windows,
-        "windows_misread": trace.windows_misread,
-        "duration_s": round(world.t, 6),
-    }
+    })

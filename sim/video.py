@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from fractions import Fraction
 from pathlib import Path
@@ -13,6 +14,7 @@ import numpy as np
 
 
 _ENCODER: ThreadPoolExecutor | None = None
+_MAX_QUEUED_FRAMES = 16  # a writer waits for the encoder beyond this many frames (bounded memory)
 
 
 def _encoder_thread() -> ThreadPoolExecutor:
@@ -54,14 +56,14 @@ class VideoWriter:
         self._stream.codec_context.thread_count = 1
         # Frames are encoded in order on the process's encoding thread (see _encoder_thread).
         self._encoder = _encoder_thread()
-        self._pending: list[Future] = []
+        self._pending: deque[Future] = deque()
         self.frames = 0
 
     def write(self, frame: np.ndarray) -> None:
         packet_frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")  # a copy
         packet_frame.pts = self.frames
         packet_frame.time_base = self._time_base
-        self._collect(block=False)
+        self._collect(block=len(self._pending) >= _MAX_QUEUED_FRAMES)
         self._pending.append(self._encoder.submit(self._encode, packet_frame))
         self.frames += 1
 
@@ -72,7 +74,7 @@ class VideoWriter:
     def _collect(self, block: bool) -> None:
         """Raise an encoding error as soon as it is known; with ``block``, wait for every frame."""
         while self._pending and (block or self._pending[0].done()):
-            self._pending.pop(0).result()
+            self._pending.popleft().result()
 
     def close(self) -> Path:
         self._pending.append(self._encoder.submit(self._encode, None))  # flush

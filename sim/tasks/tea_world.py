@@ -114,6 +114,11 @@ class _RunningSkill:
     homing_from: dict = field(default_factory=dict)  # (arm, keyframe index) -> joint angles at its start
 
 
+def _missed(error: tuple[float, float]) -> bool:
+    """Whether a reach check's (position m, rotation rad) error is beyond :data:`REACH_TOLERANCE`."""
+    return error[0] > REACH_TOLERANCE[0] or error[1] > REACH_TOLERANCE[1]
+
+
 @lru_cache(maxsize=None)
 def _trajectory(label: str) -> KeyframeTrajectory:
     return load_skill(label)
@@ -317,12 +322,13 @@ class TeaWorld:
                 continue
             targets = [s.pose_to for s in arm_segments]
             errors = self.tracker.reach_error(arm, targets)
-            if any(position > REACH_TOLERANCE[0] or rotation > REACH_TOLERANCE[1] for position, rotation in errors):
+            if any(map(_missed, errors)):
                 # A finer look before giving up: near the robot's own body the quick check's IK can
                 # stall 1-2 cm short of a keyframe and then miss the next by 9 cm (measured).
                 errors = self.tracker.reach_error(arm, targets, iterations=200, waypoints=20, waypoint_iterations=10)
-            for segment, (position, rotation) in zip(arm_segments, errors):
-                if position > REACH_TOLERANCE[0] or rotation > REACH_TOLERANCE[1]:
+            for segment, error in zip(arm_segments, errors):
+                if _missed(error):
+                    position, rotation = error
                     return (f"out of reach: the {arm} arm misses keyframe {segment.index} ({segment.note!r}) by "
                             f"{position * 100:.1f} cm, {np.degrees(rotation):.0f} deg")
         return ""

@@ -97,6 +97,7 @@ class DualArmTracker:
                           for arm in ARMS}
         self._posture_cost = np.full(self.model.nv, config.posture_cost)
         self._posture_target = home.copy()
+        self._joint_targeted = dict.fromkeys(ARMS, False)
         self.posture = mink.PostureTask(self.model, cost=self._posture_cost)
         self.posture.set_target(home)
         self._scratch = mink.Configuration(self.model, home)
@@ -144,6 +145,9 @@ class DualArmTracker:
         caller sets the tool target to :meth:`pose_at` of the same angles, so the two tasks agree
         and every limit of the QP (speeds, collisions) still holds.
         """
+        if arm_q is None and not self._joint_targeted[arm]:
+            return  # already plain Cartesian tracking: nothing to change on this tick
+        self._joint_targeted[arm] = arm_q is not None
         dofs, qpos = self._arm_dofs[arm], self._arm_qpos[arm]
         if arm_q is None:
             self._posture_cost[dofs] = self.config.posture_cost
