@@ -3,7 +3,15 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-export MUJOCO_GL ?= egl
+# MuJoCo's offscreen OpenGL, chosen as sim/__init__.py chooses it: the user's MUJOCO_GL if set,
+# else EGL when libEGL.so.1 is installed, else OSMesa when only libOSMesa is, else egl (and
+# check-system says what to install). Looked up once, and only when MUJOCO_GL is not set.
+LDCONFIG_P = { ldconfig -p || /sbin/ldconfig -p; } 2>/dev/null
+ifeq ($(origin MUJOCO_GL),undefined)
+MUJOCO_GL := $(shell if $(LDCONFIG_P) | grep -q 'libEGL\.so\.1'; then echo egl; \
+	elif $(LDCONFIG_P) | grep -q 'libOSMesa\.so'; then echo osmesa; else echo egl; fi)
+endif
+export MUJOCO_GL
 
 .PHONY: demo test bench check-system clean
 
@@ -20,7 +28,7 @@ bench: $(STAMP)
 check-system:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || \
 		{ echo "error: Python >= 3.11 is needed ($(PYTHON) is $$($(PYTHON) --version 2>&1)); set PYTHON=python3.11"; exit 1; }
-	@if ! ldconfig -p | grep -q 'libEGL.so.1' && ! ldconfig -p | grep -q 'libOSMesa.so'; then \
+	@if ! $(LDCONFIG_P) | grep -q 'libEGL\.so\.1' && ! $(LDCONFIG_P) | grep -q 'libOSMesa\.so'; then \
 		echo "error: no EGL or OSMesa library for offscreen rendering; on Debian/Ubuntu run: sudo apt-get install libegl1 libgl1 libopengl0 (or libosmesa6 for software-only OSMesa)"; \
 		exit 1; fi
 

@@ -43,12 +43,12 @@ def generation_rate(task: str, episodes: int, fps: int, width: int, height: int,
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         if task == "greeting":
-            from sim.tasks.greeting_dataset import generate_greeting
+            from sim.tasks.greeting.dataset import generate_greeting
 
             metas = generate_greeting(out, episodes, participants=min(episodes, 6), fps=fps, width=width,
                                       height=height, workers=workers, progress=False)
         else:
-            from sim.tasks.tea_dataset import generate_tea
+            from sim.tasks.tea.dataset import generate_tea
 
             metas = generate_tea(out, episodes, fps=fps, width=width, height=height, workers=workers,
                                  progress=False)

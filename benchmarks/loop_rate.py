@@ -22,7 +22,7 @@ import mujoco
 
 from execution.rollout import DEFAULT_SIZE, rollout
 from learning.errors import ModelError
-from learning.itbn_policy import ItbnReasoningModel
+from learning.policies.modeling_itbn import ItbnReasoningModel
 from sim.rendering import SceneRenderer
 from sim.scenes import load_scene, scene_info
 

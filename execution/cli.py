@@ -1,8 +1,9 @@
 """The ``tlfd`` command: a thin layer that parses arguments and calls one public function.
 
 Each sub-command lives in a module under :mod:`execution.commands` exposing
-``register(subparsers)``; errors a user can act on end as one line ``tlfd: error: ...`` and
-exit status 2 (set ``TLFD_DEBUG=1`` to see the traceback instead).
+``register(subparsers)``; errors a user can act on (:class:`formats.errors.UserError`) end as one
+line ``tlfd: error: ...`` and exit status 2 (set ``TLFD_DEBUG=1`` to see the traceback instead);
+any other exception is an internal error: its traceback is printed and the exit status is 70.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import argparse
 import importlib
 import os
 import sys
+import traceback
 
 COMMAND_MODULES = (
     "execution.commands.render",
@@ -30,17 +32,11 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    errors: list[type[BaseException]] = [ValueError, FileNotFoundError, NotADirectoryError, FileExistsError]
+    """The exceptions that are the user's to fix (a bad path, file or option, no OpenGL)."""
+    from formats.errors import UserError
     from sim.rendering import RenderingUnavailable
 
-    errors.append(RenderingUnavailable)
-    try:
-        from learning.errors import UserError
-    except ImportError:
-        pass
-    else:
-        errors.append(UserError)
-    return tuple(errors)
+    return (UserError, RenderingUnavailable)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from formats.errors import INTERNAL_ERROR_EXIT
+
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
@@ -77,6 +75,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tlfd: interrupted", file=sys.stderr)
         return 130
+    except Exception:
+        # Not the user's mistake: a bug of ours. Keep the traceback for the report.
+        traceback.print_exc()
+        print(f"tlfd: internal error (exit {INTERNAL_ERROR_EXIT}); please report it with the traceback above",
+              file=sys.stderr)
+        return INTERNAL_ERROR_EXIT
 
 
 if __name__ == "__main__":

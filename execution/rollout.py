@@ -1,6 +1,6 @@
 """Rollouts of a trained policy in the simulator, reported as LeRobot reports evaluations.
 
-``rollout(task, model_dir, episodes, out)`` runs ``episodes`` closed-loop episodes and writes::
+``rollout(task, model_dir, episodes, out)`` loads the policy its ``config.json`` names and runs ``episodes`` closed-loop episodes and writes::
 
     OUT/eval_info.json   {"task", "model", "observer", "seed", "episodes", "confusion",
                           "per_episode": [{"episode_ix", "seed", "success", "sum_reward", "max_reward",
@@ -13,7 +13,8 @@
                          eval_info.json so that the same seed gives the same eval_info.json byte for byte
     OUT/videos/episode_000000.mp4   with ``video``
     OUT/.episodes/       the finished episodes of a run not yet complete: running again with the
-                         same settings completes it (removed once eval_info.json is written)
+                         same settings and the same model (by a hash of its files, not its path)
+                         completes it (removed once eval_info.json is written)
 
 Episode ``i`` draws all its randomness from ``SeedSequence([seed, 0xE7A1]).spawn(episodes)[i]``, a
 stream no dataset uses (datasets draw from ``SeedSequence(seed)``, identities from
@@ -23,6 +24,7 @@ and the greeting's participants are never the training data's.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import shutil
@@ -36,16 +38,16 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from learning.dataset import write_json_atomic
-from learning.errors import UserError
-from learning.evaluate import load_confusion
-from learning.itbn_policy import ItbnPolicy, ItbnReasoningModel
-from execution.observers import OBSERVERS
-from execution.runtime import EpisodeHook, Session
+from formats.atomic import write_json_atomic
+from formats.errors import UserError
+from learning.perception.confusion import load_confusion
+from learning.policies.factory import make_policy
+from learning.policies.pretrained import Policy
+from execution.observers import observer_names
+from execution.runtime import EpisodeHook, ObserverSpec, Session
+from execution.tasks import get_runtime
 
-TASKS = ("greeting", "tea")
 ROLLOUT_STREAM = 0xE7A1
-DEFAULT_SIZE = {"greeting": (64, 48), "tea": (64, 64)}
 
 
 def rollout_seeds(seed: int, episodes: int) -> list[np.random.SeedSequence]:
@@ -70,14 +72,28 @@ class VideoHook(EpisodeHook):
         self.writer.close()
 
 
-_POLICIES: dict[str, ItbnPolicy] = {}
+_POLICIES: dict[tuple[str, str], Policy] = {}
 
 
-def _policy(model_dir: str) -> ItbnPolicy:
-    """One policy per model and process: its compiled inference tables serve every episode."""
-    if model_dir not in _POLICIES:
-        _POLICIES[model_dir] = ItbnPolicy(ItbnReasoningModel.load(Path(model_dir)), action_end="reported")
-    return _POLICIES[model_dir]
+def _policy(model_dir: str, model_hash: str) -> Policy:
+    """One policy per model and process: its compiled tables serve every episode (the executor
+    reports the ends of the robot's actions)."""
+    key = (model_dir, model_hash)
+    if key not in _POLICIES:
+        _POLICIES[key] = make_policy(model_dir, action_end="reported")
+    return _POLICIES[key]
+
+
+def model_hash(model_dir: Path) -> str:
+    """A hash of the model's content (every file of its folder): a model retrained into the same
+    folder is another model."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in Path(model_dir).rglob("*") if p.is_file() and not p.name.startswith(".")):
+        relative = path.relative_to(model_dir)
+        if relative.parts[0].startswith("eval-"):  # evaluation results written beside the model
+            continue
+        digest.update(str(relative).encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -86,8 +102,8 @@ class RolloutJob:
 
     task: str
     model_dir: str
-    observer: str
-    confusion: dict[str, dict[str, float]]
+    model_hash: str
+    observer: ObserverSpec
     width: int
     height: int
     preset: str
@@ -97,66 +113,31 @@ class RolloutJob:
     recording_id: str
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence) -> tuple[dict[str, Any], float]:
-        from execution.blueprints import GreetingRecorder, TeaRecorder
-        from sim.scenes import SCENES
-
         began = time.perf_counter()
-        policy = _policy(self.model_dir)
+        runtime = get_runtime(self.task)
+        policy = _policy(self.model_dir, self.model_hash)
         hooks: list[EpisodeHook] = []
         recorder = None
         if self.parts_dir is not None:
-            kind = GreetingRecorder if self.task == "greeting" else TeaRecorder
-            recorder = kind(Path(self.parts_dir) / f"{index:06d}.rrd", self.recording_id, index,
-                            SCENES[self.task].default_camera)
+            recorder = runtime.recorder(Path(self.parts_dir) / f"{index:06d}.rrd", self.recording_id, index)
             hooks.append(recorder)
         if self.video_dir is not None:
             hooks.append(VideoHook(Path(self.video_dir) / f"episode_{index:06d}.mp4", self.width, self.height))
         try:
-            if self.task == "greeting":
-                from execution.greeting_loop import run_greeting_episode as run
-            else:
-                from execution.tea_loop import run_tea_episode as run
-            record = run(policy, index, seed_seq, self.observer, self.confusion, self.width, self.height,
-                         self.preset, self.render, hooks)
+            record = runtime.run_episode(policy, index, seed_seq, self.observer, self.width, self.height,
+                                         self.preset, self.render, hooks)
         finally:
             if recorder is not None:
                 recorder.close()
         return record, time.perf_counter() - began
 
 
-def table_i(per_episode: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """TR-LfD's Table I: the share of successful rollouts for each combination of responses."""
-    from execution.greeting_loop import TABLE_I_RESPONSES, response_name
-    from sim.tasks.greeting import MODALITIES, is_valid_response
-
-    rows = []
-    for modalities in TABLE_I_RESPONSES:
-        name = response_name(modalities)
-        episodes = [e for e in per_episode if e["response"] == name]
-        successes = sum(e["success"] for e in episodes)
-        rows.append({"response": name, **{m: m in modalities for m in MODALITIES},
-                     "valid": is_valid_response(modalities), "episodes": len(episodes), "successes": successes,
-                     "accuracy": successes / len(episodes) if episodes else None})
-    return rows
-
-
-def format_table_i(rows: list[dict[str, Any]]) -> str:
-    lines = [f"  {'gaze':<5} {'gesture':<8} {'speech':<7} {'episodes':>8} {'accuracy':>9}"]
-    for row in rows:
-        mark = lambda m: "x" if row[m] else "-"  # noqa: E731
-        accuracy = "n/a" if row["accuracy"] is None else f"{100 * row['accuracy']:.1f}%"
-        lines.append(f"  {mark('gaze'):<5} {mark('gesture'):<8} {mark('speech'):<7} {row['episodes']:>8} {accuracy:>9}")
-    return "\n".join(lines)
-
-
-def _check(task: str, episodes: int, workers: int, observer: str, rerun_path: Path | None, video: bool,
+def _check(episodes: int, workers: int, observer: str, rerun_path: Path | None, video: bool,
            render: bool) -> None:
-    if task not in TASKS:
-        raise UserError(f"task must be one of {', '.join(TASKS)}, got {task!r}")
     if episodes < 1 or workers < 1:
         raise UserError("--episodes and --workers must be at least 1")
-    if observer not in OBSERVERS:
-        raise UserError(f"--observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+    if observer not in observer_names():
+        raise UserError(f"--observer must be one of {', '.join(observer_names())}, got {observer!r}")
     if rerun_path is not None and rerun_path.suffix != ".rrd":
         raise UserError(f"--rerun must name a .rrd file, got {rerun_path}")
     if video and not render:
@@ -189,7 +170,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             observer: str = "oracle", confusion_path: str | Path | None = None,
             rerun_path: str | Path | None = None, video: bool = False, width: int | None = None,
             height: int | None = None, preset: str = "fast", render: bool = True, progress: bool = True,
-            report: Callable[[str], None] | None = None) -> dict[str, Any]:
+            observer_model: str | Path | None = None, report: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
 
     Running again into the same ``out`` with the same settings completes an interrupted run.
@@ -199,12 +180,13 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     """
     model_dir, out = Path(model_dir), Path(out)
     rerun_path = Path(rerun_path) if rerun_path is not None else None
-    _check(task, episodes, workers, observer, rerun_path, video, render)
-    model = ItbnReasoningModel.load(model_dir)
-    if model.task != task:
-        raise UserError(f"{model_dir}: the model is for task {model.task!r}, not {task!r}")
+    runtime = get_runtime(task)
+    _check(episodes, workers, observer, rerun_path, video, render)
+    policy = make_policy(model_dir, action_end="reported")
+    if policy.task != task:
+        raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
     confusion = load_confusion(Path(confusion_path) if confusion_path is not None else None)
-    width, height = width or DEFAULT_SIZE[task][0], height or DEFAULT_SIZE[task][1]
+    width, height = width or runtime.rollout_size[0], height or runtime.rollout_size[1]
     if render:
         from sim.rendering import check_size
         from sim.scenes import load_scene
@@ -214,12 +196,16 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         raise UserError(f"{out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     parts = out / ".rerun" if rerun_path is not None else None
-    settings = {"task": task, "model": str(model_dir), "observer": observer, "seed": seed, "confusion": confusion,
+    content = model_hash(model_dir)
+    settings = {"task": task, "model": content, "observer": observer,
+                "observer_model": None if observer_model is None else str(observer_model), "seed": seed,
+                "confusion": confusion,
                 "width": width, "height": height, "preset": preset, "render": render, "video": video,
                 "rerun": rerun_path is not None}
     resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
     recording_id = f"rollout-{task}-{seed}"
-    job = RolloutJob(task, str(model_dir), observer, confusion, width, height, preset, render,
+    spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model))
+    job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
                      str(parts) if parts else None, str(out / "videos") if video else None, recording_id)
 
     seeds = rollout_seeds(seed, episodes)
@@ -265,8 +251,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             "windows_misread": sum(e["windows_misread"] for e in per_episode),
         },
     }
-    if task == "greeting":
-        info["table_i"] = table_i(per_episode)
+    info.update(runtime.summarise(per_episode))
     if video:
         info["video_paths"] = [f"videos/episode_{i:06d}.mp4" for i in range(episodes)]
     write_json_atomic(out / "eval_info.json", info)
@@ -280,8 +265,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         from execution.blueprints import rollout_blueprint
         from sim.recording import merge_parts
 
-        titles = [(e["episode_ix"], f"{e['episode_ix']} {e.get('response', '')} {'✓' if e['success'] else '✗'}")
-                  for e in per_episode]
+        titles = [(e["episode_ix"], runtime.episode_title(e)) for e in per_episode]
         merge_parts([parts / f"{i:06d}.rrd" for i in range(episodes)], rerun_path, "temporal-lfd", recording_id,
                     rollout_blueprint(task, titles))
         shutil.rmtree(parts, ignore_errors=True)
@@ -290,7 +274,6 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         report(f"{task}: {successes}/{episodes} rollouts successful, pc_success {info['aggregated']['pc_success']:.1f} "
                f"({observer} observer; {info['aggregated']['windows_misread']}/{info['aggregated']['windows']} "
                f"windows misread)")
-        if task == "greeting":
-            report("Table I, accuracy by response:\n" + format_table_i(info["table_i"]))
+        runtime.report(info, report)
         report(f"results: {out / 'eval_info.json'}" + (f"; recording: {rerun_path}" if rerun_path else ""))
     return info

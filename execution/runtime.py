@@ -1,12 +1,13 @@
-"""The closed loop shared by both tasks: simulate, perceive in windows, decide, execute.
+"""The closed loop every task shares: simulate, perceive in windows, decide, execute.
 
-A *session* (:class:`execution.greeting_loop.GreetingSession`, :class:`execution.tea_loop.TeaSession`)
-steps its simulated world and films it at the task's perception rate; every ``stride_frames`` frames
-it hands out a :class:`~execution.observers.Window` of the last ``window_frames`` frames (and the
-sound over them). :func:`run_closed_loop` passes each window to the observer, the observation to the
-policy, and the action the policy picks to the session's executor, which starts it at once while
-the loop goes on observing. The executor reports when its action ended (``action_end="reported"``):
-a robot knows when its own motion stopped.
+A *session* (one per task, in :mod:`execution.tasks`) steps its simulated world and films it at the
+task's perception rate; every ``stride_frames`` frames it hands out a
+:class:`~learning.perception.window.PerceptionWindow` of the last ``window_frames`` frames (and the
+sound over them), and separately the simulator's :class:`~execution.observers.GroundTruth` so far.
+:func:`run_closed_loop` passes each window to the observer (the truth only to a ground-truth
+observer), the observation to the policy, and the action the policy picks to the session's
+executor, which starts it at once while the loop goes on observing. The executor reports when its
+action ended: a robot knows when its own motion stopped.
 """
 
 from __future__ import annotations
@@ -14,13 +15,15 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from learning.evaluate import window_class
-from learning.itbn_policy import Decision, ItbnPolicy, ObservationWindow
-from execution.observers import Observer, Window, build_observer
+from learning.perception.window import PerceptionWindow
+from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot
+from execution.observers import AnyObserver, GroundTruth, ObserverOptions, build_observer, observe
+from execution.observers.oracle import OracleObserver
 
 
 class Session(Protocol):
@@ -30,6 +33,7 @@ class Session(Protocol):
     fps: float
     frame_sinks: list[Callable[[float, np.ndarray | None], None]]
     last_frame: np.ndarray | None
+    labelled_human_kinds: frozenset[str]  # the person's events the task's demonstrations label
 
     @property
     def done(self) -> bool:
@@ -47,8 +51,11 @@ class Session(Protocol):
     def robot_busy(self) -> bool:
         """A robot action is running."""
 
-    def next_window(self) -> Window:
+    def next_window(self) -> PerceptionWindow:
         """Simulate and film up to the end of the next perception window."""
+
+    def truth(self) -> GroundTruth:
+        """The simulator's ground truth up to now (for ground-truth observers and the loop's yardstick)."""
 
     def pop_ended_actions(self) -> list[float]:
         """End times of the robot's actions that ended since the last call."""
@@ -89,43 +96,10 @@ class FrameWindows:
         self._times.append(self.next_frame_time())
         self.count += 1
 
-    def window(self, audio: np.ndarray | None = None, audio_rate: int | None = None,
-               truth: tuple[tuple[str, float, float], ...] | None = None) -> Window:
+    def window(self, audio: np.ndarray | None = None, audio_rate: int | None = None) -> PerceptionWindow:
         times = np.array(self._times)
         frames = np.stack(self._frames) if self._frames[0].size else np.zeros((0, 0, 0, 3), np.uint8)
-        return Window(float(times[0]), self.next_frame_time(), times, frames, audio, audio_rate, truth)
-
-
-@dataclass
-class PolicySnapshot:
-    """The ITBN-RM's state before it takes a window, and what each robot action would score now."""
-
-    t: float
-    open_events: list[str]
-    event_times: dict[str, tuple[float, float]]
-    last_event: str | None
-    wait_left_s: float | None  # None while the robot is busy or before the first event
-    candidates: dict[str, float]  # open robot event -> posterior if taken now (0: ruled out)
-
-
-def policy_snapshot(policy: ItbnPolicy, t: float) -> PolicySnapshot:
-    """The policy's state at ``t`` and the posterior of every open robot event started at ``t``."""
-    state, model = policy.state, policy.model
-    occurred = frozenset(state.event_times)
-    candidates = {}
-    for event in state.open_events:
-        if model.itbn.actors[event] != "robot":
-            continue
-        interval = (t, t + model.durations_s.get(event, 0.0))
-        # The same admissibility and query as the policy's own choice (ItbnPolicy._act).
-        relations = policy._admissible_relations(event, interval)
-        candidates[event] = 0.0 if relations is None else \
-            float(policy.inference.posterior(event, occurred, relations, "ROBOT"))
-    wait_left = None
-    if state.last_event is not None and not state.robot_busy:
-        wait_left = max(0.0, (state.wait_s or 0.0) - (t - state.event_times[state.last_event][1]))
-    return PolicySnapshot(t, list(state.open_events), dict(state.event_times), state.last_event, wait_left,
-                          candidates)
+        return PerceptionWindow(float(times[0]), self.next_frame_time(), times, frames, audio, audio_rate)
 
 
 class EpisodeHook:
@@ -135,12 +109,12 @@ class EpisodeHook:
     with the policy's state before it and the decisions taken on it, ``finish`` the session at the end.
     """
 
-    wants_policy_state = False  # whether ``window`` needs the PolicySnapshot (it costs queries)
+    wants_policy_state = False  # whether ``window`` needs the policy's snapshot (it costs queries)
 
     def attach(self, session: Session) -> None:
         pass
 
-    def window(self, window: Window, observed: str, truth: str | None, before: PolicySnapshot | None,
+    def window(self, window: PerceptionWindow, observed: str, truth: str | None, before: PolicySnapshot | None,
                decisions: list[Decision]) -> None:
         pass
 
@@ -157,33 +131,43 @@ class LoopTrace:
     decisions: list[dict[str, Any]] = field(default_factory=list)  # {"t", "action", "posterior"}
 
 
-def run_closed_loop(session: Session, policy: ItbnPolicy, observer: Observer,
+@dataclass(frozen=True)
+class ObserverSpec:
+    """Which observer a rollout uses, and its configuration (picklable, for worker processes)."""
+
+    name: str = "oracle"
+    confusion: dict[str, dict[str, float]] | None = None
+    model: str | None = None  # a learned observer's model folder
+
+
+def run_closed_loop(session: Session, policy: Policy, observer: AnyObserver,
                     hooks: Sequence[EpisodeHook] = ()) -> LoopTrace:
     """Drive ``session`` with ``policy`` until the session is done; the policy is reset first.
 
-    Calls every hook's ``attach`` first and ``finish`` last."""
-    if policy.action_end != "reported":
-        raise ValueError("the closed loop reports action ends; make the policy with action_end='reported'")
+    Calls every hook's ``attach`` first and ``finish`` last. ``windows_misread`` counts the
+    windows whose observed class differs from the oracle's (the yardstick of every observer)."""
     policy.reset()
-    min_overlap_s = policy.config.window_min_overlap_frames / session.fps
+    observer.reset()
+    min_overlap_s = policy.windows.min_overlap_frames / session.fps
+    yardstick = OracleObserver(min_overlap_s, session.labelled_human_kinds)
     trace = LoopTrace()
     for hook in hooks:
         hook.attach(session)
     snapshots = any(hook.wants_policy_state for hook in hooks)
     while not session.done:
         window = session.next_window()
+        truth = session.truth()
         for end_s in session.pop_ended_actions():
             policy.action_finished(end_s)
-        observed = observer.observe(window)
-        truth = None if window.truth is None else window_class(window.truth, window.start_s, window.end_s,
-                                                               min_overlap_s)
+        observed = observe(observer, window, truth)
+        true_class = yardstick.observe(window, truth)
         trace.windows += 1
-        trace.windows_misread += truth is not None and observed != truth
-        before = policy_snapshot(policy, window.end_s) if snapshots else None
+        trace.windows_misread += observed != true_class
+        before = policy.snapshot(window.end_s) if snapshots else None
         taken = len(policy.decisions)
-        action = policy.step(ObservationWindow(window.start_s, window.end_s, observed))
+        action = policy.step(ObservationWindow(window.start_s, window.end_s, observed, window))
         for hook in hooks:
-            hook.window(window, observed, truth, before, policy.decisions[taken:])
+            hook.window(window, observed, true_class, before, policy.decisions[taken:])
         if action is not None:
             posterior = policy.decisions[-1].posterior
             trace.decisions.append({"t": round(window.end_s, 6), "action": action, "posterior": round(posterior, 6)})
@@ -193,15 +177,17 @@ def run_closed_loop(session: Session, policy: ItbnPolicy, observer: Observer,
     return trace
 
 
-def run_episode(session: Session, policy: ItbnPolicy, observer: str, observer_rng: np.random.Generator,
-                confusion: dict[str, dict[str, float]], hooks: Sequence[EpisodeHook] = ()) -> tuple[LoopTrace, str]:
+def run_episode(session: Session, policy: Policy, observer: ObserverSpec, observer_rng: np.random.Generator,
+                hooks: Sequence[EpisodeHook] = ()) -> tuple[LoopTrace, str]:
     """Run ``session`` to its end under ``policy`` with the named observer, then close it.
 
     Returns the loop's trace and :meth:`Session.outcome` (empty when the episode succeeded)."""
     try:
-        perceive = build_observer(observer, policy.config.window_min_overlap_frames / session.fps, observer_rng,
-                                  confusion)
-        trace = run_closed_loop(session, policy, perceive, hooks)
+        options = ObserverOptions(
+            min_overlap_s=policy.windows.min_overlap_frames / session.fps, rng=observer_rng,
+            confusion=observer.confusion or {}, labelled_human_kinds=session.labelled_human_kinds,
+            model=None if observer.model is None else Path(observer.model))
+        trace = run_closed_loop(session, policy, build_observer(observer.name, options), hooks)
         failure = session.outcome()
     finally:
         session.close()

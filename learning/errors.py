@@ -1,13 +1,5 @@
-"""Errors of the learning package that a user can act on; the CLI prints them as ``error: ...``."""
+"""Errors a user can act on (declared once in :mod:`formats.errors`), as the learning package raises them."""
 
+from formats.errors import DatasetError, ModelError, UserError
 
-class UserError(Exception):
-    """An error caused by the user's input (a path, a file, an option), reported in one line."""
-
-
-class DatasetError(UserError):
-    """A dataset on disk is missing, malformed or of an unexpected format or version."""
-
-
-class ModelError(UserError):
-    """A saved model is missing, malformed or of an unexpected format or version."""
+__all__ = ["DatasetError", "ModelError", "UserError"]

@@ -26,7 +26,6 @@ printed table.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -35,11 +34,13 @@ from typing import Any
 
 import numpy as np
 
-from learning.configuration_itbn import OBSERVATION_CLASSES, paper_like_confusion, validate_confusion
-from learning.dataset import Episode, load_dataset, split_key, write_json_atomic
-from learning.errors import UserError
-from learning.itbn import ACTOR_CLASS
-from learning.itbn_policy import ItbnPolicy, ItbnReasoningModel, ObservationWindow
+from formats.atomic import write_json_atomic
+from formats.errors import UserError
+from learning.dataset import Episode, load_dataset, split_key
+from learning.perception.confusion import confuser, load_confusion
+from learning.perception.labels import window_class
+from learning.policies.factory import make_policy
+from learning.policies.pretrained import ObservationWindow, Policy
 
 OBSERVATION_MODES = ("oracle", "noisy")
 SPLITS = ("test", "all")
@@ -84,31 +85,16 @@ def demonstrated_precedence(episodes: Sequence[Episode]) -> dict[str, set[str]]:
     return before
 
 
-def window_class(segments: Sequence[tuple[str, float, float]], start_s: float, end_s: float,
-                 min_overlap_s: float) -> str:
-    """The class a window shows: the actor of the segment overlapping it most, else NULL (ties: HUMAN)."""
-    best, best_overlap = "NULL", 0.0
-    for actor, seg_start, seg_end in segments:
-        overlap = min(seg_end, end_s) - max(seg_start, start_s)
-        if overlap + 1e-9 < min_overlap_s:
-            continue
-        cls = ACTOR_CLASS[actor]
-        if overlap > best_overlap + 1e-9 or (abs(overlap - best_overlap) <= 1e-9 and cls == "HUMAN"):
-            best, best_overlap = cls, overlap
-    return best
-
-
 def make_observer(mode: str, confusion: dict[str, dict[str, float]], rng: np.random.Generator) -> Observer:
     """The window classifier: exact (oracle) or drawn from P(observed | true) (noisy)."""
     if mode == "oracle":
         return lambda true_class: true_class
     if mode != "noisy":
         raise UserError(f"--observations must be one of {', '.join(OBSERVATION_MODES)}, got {mode!r}")
-    rows = {true: np.array([confusion[true][o] for o in OBSERVATION_CLASSES]) for true in OBSERVATION_CLASSES}
-    return lambda true_class: OBSERVATION_CLASSES[int(rng.choice(len(OBSERVATION_CLASSES), p=rows[true_class]))]
+    return confuser(confusion, rng)
 
 
-def replay_session(policy: ItbnPolicy, episode: Episode, observe: Observer, horizon_s: float = 30.0,
+def replay_session(policy: Policy, fps: float, episode: Episode, observe: Observer, horizon_s: float = 30.0,
                    step_times: list[float] | None = None,
                    precedence: dict[str, set[str]] | None = None) -> SessionResult:
     """Replay one recorded session around the policy (see the module docstring); the policy is
@@ -120,7 +106,7 @@ def replay_session(policy: ItbnPolicy, episode: Episode, observe: Observer, hori
     if policy.action_end != "reported":
         raise ValueError("replay_session needs a policy with action_end='reported'")
     policy.reset()
-    config = policy.config
+    spec = policy.windows
     robot = [segment for segment in episode.segments if segment.actor == "robot"]
     placed: list[tuple[str, float, float]] = []
     anchored: dict[int, list[tuple[float, float]]] = {}
@@ -140,10 +126,10 @@ def replay_session(policy: ItbnPolicy, episode: Episode, observe: Observer, hori
     running_end: float | None = None
     last_end = max((s.end_s for s in episode.segments), default=0.0)
     windows = misread = 0
-    min_overlap = config.window_min_overlap_frames / config.fps
+    min_overlap = spec.min_overlap_frames / fps
     while True:
-        start = windows * config.stride_frames / config.fps
-        end = start + config.window_s
+        start = windows * spec.stride_frames / fps
+        end = start + spec.window_frames / fps
         if end > last_end + horizon_s:
             break
         windows += 1
@@ -175,33 +161,19 @@ def replay_session(policy: ItbnPolicy, episode: Episode, observe: Observer, hori
             last_end = max(last_end, running_end)
         if policy.finished:
             break
-    return SessionResult(episode.index, episode.participant, expected, taken, windows, misread, taken_correct)
+    return SessionResult(episode.index, episode.group, expected, taken, windows, misread, taken_correct)
 
 
-def load_confusion(path: Path | None) -> dict[str, dict[str, float]]:
-    """The confusion matrix in ``path`` ({true: {observed: p}} over ROBOT, HUMAN, NULL), or the default."""
-    if path is None:
-        return paper_like_confusion()
-    try:
-        matrix = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such confusion-matrix file") from None
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    try:
-        return validate_confusion(matrix, str(path))
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-
-
-def select_episodes(model: ItbnReasoningModel, episodes: Sequence[Episode], split: str,
+def select_episodes(training: dict[str, Any], episodes: Sequence[Episode], split: str,
                     data_dir: Path) -> list[Episode]:
-    """The episodes to evaluate: those of the model's held-out participants (``test``) or all."""
+    """The episodes to evaluate: the successful ones of the model's held-out groups (``test``) or
+    every successful one (``all``); a failed demonstration shows no task to replay."""
+    episodes = [e for e in episodes if e.success]
     if split == "all":
         return list(episodes)
     if split != "test":
         raise UserError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
-    held_out = set(model.training.get("test_groups", []))
+    held_out = set(training.get("test_groups", []))
     chosen = [e for e in episodes if split_key(e) in held_out]
     if not chosen:
         raise UserError(
@@ -264,13 +236,15 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     model_dir, data_dir = Path(model_dir), Path(data_dir)
     if observations not in OBSERVATION_MODES:
         raise UserError(f"--observations must be one of {', '.join(OBSERVATION_MODES)}, got {observations!r}")
-    model = ItbnReasoningModel.load(model_dir)
-    if task is not None and model.task != task:
-        raise UserError(f"{model_dir}: the model is for task {model.task!r}, not {task!r}")
-    dataset = load_dataset(data_dir, model.task)
+    policy = make_policy(model_dir, inference=inference, action_end="reported")
+    if task is not None and policy.task != task:
+        raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
+    dataset = load_dataset(data_dir, policy.task)
+    if abs(dataset.fps - policy.fps) > 1e-9:
+        raise UserError(f"{data_dir}: the dataset is filmed at {dataset.fps:g} fps, the model in {model_dir} "
+                        f"was trained at {policy.fps:g} fps")
     confusion = load_confusion(Path(confusion_path) if confusion_path is not None else None)
-    episodes = select_episodes(model, dataset.episodes, split, data_dir)
-    policy = ItbnPolicy(model, inference=inference, action_end="reported")
+    episodes = select_episodes(policy.training, dataset.episodes, split, data_dir)
     interactive = any(actor == "human" for actor in dataset.actors.values())
     criterion = "exact" if interactive else "partial_order"
     precedence = None if interactive else demonstrated_precedence(dataset.episodes)
@@ -279,10 +253,10 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     for episode in episodes:
         rng = np.random.default_rng([seed, episode.index])
         observer = make_observer(observations, confusion, rng)
-        results.append(replay_session(policy, episode, observer, step_times=step_times, precedence=precedence))
+        results.append(replay_session(policy, dataset.fps, episode, observer, step_times=step_times, precedence=precedence))
     latencies = np.asarray(step_times) * 1e6
     metrics = {
-        "task": model.task, "model": str(model_dir), "data": str(data_dir), "observations": observations,
+        "task": policy.task, "model": str(model_dir), "data": str(data_dir), "observations": observations,
         "seed": seed, "split": split, "inference": inference, "criterion": criterion,
         "precedence": {k: sorted(v) for k, v in precedence.items()} if precedence is not None else None,
         "confusion": confusion if observations == "noisy" else None,

@@ -35,8 +35,8 @@ from pgmpy.factors.discrete import TabularCPD
 from pgmpy.models import DiscreteBayesianNetwork
 from pgmpy.structure_score import BIC
 
-from learning.configuration_itbn import OBSERVATION_CLASSES, ItbnConfig
-from learning.dataset import Episode, event_label
+from learning.policies.configuration_itbn import OBSERVATION_CLASSES, ItbnConfig
+from learning.dataset import Episode, episode_events, event_label
 from learning.errors import ModelError
 from learning.intervals import RELATIONS, STARTS_NO_LATER, is_consistent, relation
 
@@ -81,7 +81,7 @@ class TemporalStatistics:
         first_counts: Counter[str] = Counter()
         last_counts: Counter[str] = Counter()
         for episode in episodes:
-            named = episode.events()
+            named = episode_events(episode)
             if not named:
                 continue
             first_counts[named[0][0]] += 1
@@ -185,7 +185,7 @@ def episode_table(episodes: Sequence[Episode], stats: TemporalStatistics, pairs:
     pairs = list(pairs)
     rows = []
     for episode in episodes:
-        intervals = {name: segment.interval for name, segment in episode.events()}
+        intervals = {name: segment.interval for name, segment in episode_events(episode)}
         row: dict[str, str] = {e: (YES if e in intervals else NO) for e in stats.events}
         for x, y in pairs:
             both = x in intervals and y in intervals

@@ -25,7 +25,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from learning.configuration_itbn import OBSERVATION_CLASSES
+from learning.policies.configuration_itbn import OBSERVATION_CLASSES
 from learning.intervals import INVERSE, STARTS_NO_LATER
 from learning.itbn import EVENT_STATES, NONE, YES, Itbn, observation_node, relation_node
 

@@ -1,13 +1,7 @@
-"""Writing demonstration datasets: the on-disk layout, atomic episodes, resuming, workers.
+"""Writing demonstration datasets: atomic episodes, resuming, workers.
 
-The layout (format ``tlfd-dataset``, version 1) is the contract with ``learning``::
-
-    DIR/dataset.json                 format, version, task, labels, actors, fps, width, height,
-                                     cameras, render_preset, seed, episodes, generator
-    DIR/episodes/000000/segments.json  [{"label", "actor", "start_s", "end_s",
-                                         "start_frame", "end_frame"}, ...]  (end exclusive)
-    DIR/episodes/000000/meta.json      seed, success, duration_s, frames, task-specific keys
-    DIR/episodes/000000/video.mp4      the demonstration camera (H.264, yuv444p)
+The layout (format ``tlfd-dataset``) is the contract with ``learning``, declared in
+:mod:`formats.dataset`.
 
 Each episode is written into a hidden temporary folder and renamed into place when complete,
 so an interrupted run leaves no half episode and a rerun generates only what is missing.
@@ -22,74 +16,17 @@ import multiprocessing
 import os
 import shutil
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 from tqdm import tqdm
 
-FORMAT = "tlfd-dataset"
-VERSION = 1
-GENERATOR = "temporal-lfd 0.1.0"
+from formats.atomic import write_json_atomic
+from formats.dataset import DatasetHeader, Segment, episode_dir
+from formats.errors import UserError
 
-
-@dataclass(frozen=True)
-class Segment:
-    """One labelled interval of an episode; frames are ``[start_frame, end_frame)``."""
-
-    label: str
-    actor: str
-    start_s: float
-    end_s: float
-    start_frame: int
-    end_frame: int
-
-    @staticmethod
-    def from_times(label: str, actor: str, start_s: float, end_s: float, fps: float) -> "Segment":
-        """A segment whose frame bounds are the frames whose timestamps fall inside it."""
-        return Segment(label, actor, round(start_s, 6), round(end_s, 6),
-                       int(np.ceil(start_s * fps - 1e-9)), int(np.ceil(end_s * fps - 1e-9)))
-
-    def to_json(self) -> dict[str, Any]:
-        return dict(self.__dict__)
-
-
-@dataclass(frozen=True)
-class DatasetHeader:
-    """What ``dataset.json`` says of the whole dataset."""
-
-    task: str
-    labels: tuple[str, ...]
-    actors: dict[str, str]
-    fps: int
-    width: int
-    height: int
-    cameras: tuple[str, ...]
-    render_preset: str
-    seed: int
-    episodes: int
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "format": FORMAT, "version": VERSION, "task": self.task, "labels": list(self.labels),
-            "actors": self.actors, "fps": self.fps, "width": self.width, "height": self.height,
-            "cameras": list(self.cameras), "render_preset": self.render_preset, "seed": self.seed,
-            "episodes": self.episodes, "generator": GENERATOR, **self.extra,
-        }
-
-
-def write_json(path: Path, obj: Any) -> None:
-    """Write JSON atomically (temporary name, then rename)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
-
-
-def episode_dir(root: Path, index: int) -> Path:
-    return root / "episodes" / f"{index:06d}"
-
+__all__ = ["DatasetHeader", "Segment", "EpisodeFn", "episode_dir", "episode_seeds", "generate", "write_json_atomic"]
 
 def episode_seeds(seed: int, episodes: int) -> list[np.random.SeedSequence]:
     return np.random.SeedSequence(seed).spawn(episodes)
@@ -106,7 +43,7 @@ def _run_one(fn: EpisodeFn, root: Path, index: int, seed_seq: np.random.SeedSequ
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     meta = fn(index, seed_seq, tmp)
-    write_json(tmp / "meta.json", meta)
+    write_json_atomic(tmp / "meta.json", meta)
     os.replace(tmp, final)
     return meta
 
@@ -116,11 +53,11 @@ def generate(header: DatasetHeader, out: str | Path, episode_fn: EpisodeFn, work
     """Write the dataset at ``out``, generating only the episodes that are not there yet.
 
     An existing ``dataset.json`` must agree with ``header`` (same task, seed, image size...);
-    otherwise this raises ValueError rather than mix two datasets in one folder.
+    otherwise this raises UserError rather than mix two datasets in one folder.
     """
     root = Path(out)
     if workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {workers}")
+        raise UserError(f"--workers must be at least 1, got {workers}")
     (root / "episodes").mkdir(parents=True, exist_ok=True)
     header_json = json.loads(json.dumps(header.to_json()))  # as it reads back: tuples become lists
     existing = root / "dataset.json"
@@ -129,10 +66,10 @@ def generate(header: DatasetHeader, out: str | Path, episode_fn: EpisodeFn, work
         keys = [k for k in header_json if k not in ("episodes", "generator")]
         diff = [k for k in keys if old.get(k) != header_json[k]]
         if diff:
-            raise ValueError(f"{existing} was made with other settings ({', '.join(diff)} differ); "
+            raise UserError(f"{existing} was made with other settings ({', '.join(diff)} differ); "
                              "choose another --out or remove it")
         header_json["episodes"] = max(header.episodes, int(old.get("episodes", 0)))
-    write_json(existing, header_json)
+    write_json_atomic(existing, header_json)
     # A temporary folder left by an interrupted run is never a finished episode.
     for stale in (root / "episodes").glob(".*.tmp"):
         shutil.rmtree(stale, ignore_errors=True)

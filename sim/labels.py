@@ -10,15 +10,16 @@ one), an unknown event, an unreadable time.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
-from sim.dataset import Segment, write_json
+from formats.atomic import write_json_atomic, write_text_atomic
+from formats.dataset import Segment, read_header
+from formats.errors import UserError
 
 TRLFD_FILE = "labels.trlfd.txt"
 
 
-class LabelError(ValueError):
+class LabelError(UserError):
     """A label file that cannot be read; the message names the file and line."""
 
 
@@ -73,8 +74,8 @@ def parse_trlfd(text: str, labels: dict[str, str], fps: float, source: str = "<l
 def _dataset(root: Path) -> dict:
     path = root / "dataset.json"
     if not path.is_file():
-        raise FileNotFoundError(f"{root} is not a dataset: {path} is missing")
-    return json.loads(path.read_text())
+        raise UserError(f"{root} is not a dataset: {path} is missing")
+    return read_header(root)
 
 
 def export_trlfd(root: str | Path) -> list[Path]:
@@ -84,11 +85,7 @@ def export_trlfd(root: str | Path) -> list[Path]:
     written = []
     for episode in sorted(p for p in (root / "episodes").iterdir() if p.is_dir() and not p.name.startswith(".")):
         segments = json.loads((episode / "segments.json").read_text())
-        path = episode / TRLFD_FILE
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(to_trlfd(segments))
-        os.replace(tmp, path)
-        written.append(path)
+        written.append(write_text_atomic(episode / TRLFD_FILE, to_trlfd(segments)))
     return written
 
 
@@ -102,9 +99,9 @@ def import_trlfd(root: str | Path) -> list[Path]:
     header = _dataset(root)
     episodes = sorted(p for p in (root / "episodes").iterdir() if (p / TRLFD_FILE).is_file())
     if not episodes:
-        raise FileNotFoundError(f"no {TRLFD_FILE} files under {root / 'episodes'}")
+        raise UserError(f"no {TRLFD_FILE} files under {root / 'episodes'}")
     parsed = [(ep, parse_trlfd((ep / TRLFD_FILE).read_text(), header["actors"], header["fps"], str(ep / TRLFD_FILE)))
               for ep in episodes]
     for episode, segments in parsed:
-        write_json(episode / "segments.json", [s.to_json() for s in segments])
+        write_json_atomic(episode / "segments.json", [s.to_json() for s in segments])
     return [ep / "segments.json" for ep, _ in parsed]

@@ -18,6 +18,8 @@ import numpy as np
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
+from formats.errors import UserError
+
 PRESETS = ("fast", "full")
 
 
@@ -44,7 +46,7 @@ class RenderPreset:
             return RenderPreset("fast", shadows=False, reflections=False, multisample=False)
         if name == "full":
             return RenderPreset("full", shadows=True, reflections=True, multisample=True)
-        raise ValueError(f"unknown render preset {name!r}; expected one of {', '.join(PRESETS)}")
+        raise UserError(f"unknown render preset {name!r}; expected one of {', '.join(PRESETS)}")
 
 
 def _install_hint() -> str:
@@ -75,7 +77,7 @@ def check_camera(model: mujoco.MjModel, camera: str) -> int:
     """Return the camera's id, or raise ValueError naming the cameras the model has."""
     cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
     if cam_id < 0:
-        raise ValueError(f"unknown camera {camera!r}; this scene has: {', '.join(camera_names(model))}")
+        raise UserError(f"unknown camera {camera!r}; this scene has: {', '.join(camera_names(model))}")
     return cam_id
 
 
@@ -83,9 +85,9 @@ def check_size(model: mujoco.MjModel, width: int, height: int) -> None:
     """Raise ValueError unless ``width x height`` fits the model's offscreen buffer."""
     max_w, max_h = model.vis.global_.offwidth, model.vis.global_.offheight
     if width < 1 or height < 1:
-        raise ValueError(f"image size must be positive, got {width}x{height}")
+        raise UserError(f"image size must be positive, got {width}x{height}")
     if width > max_w or height > max_h:
-        raise ValueError(
+        raise UserError(
             f"image size {width}x{height} exceeds the scene's offscreen buffer {max_w}x{max_h}"
         )
 

@@ -1,13 +1,13 @@
-"""The registry of scenes: each name maps to the code that composes its model.
+"""Scenes by name: each registered task's scene, composed, compiled and reset to ``home``.
 
 A scene's model files live in ``sim/assets/``; the code that composes them (with a seeded
-randomisation hook) lives beside its task in ``sim/tasks/``. ``seed=None`` gives the nominal
+randomisation hook) lives in its task's package under ``sim/tasks/``. ``seed=None`` gives the nominal
 layout; a seed gives a randomised one, drawn from one ``numpy.random.Generator``.
 """
 
 from __future__ import annotations
 
-import importlib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,34 +15,35 @@ import numpy as np
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
-
-@dataclass(frozen=True)
-class SceneInfo:
-    """What a user may ask of a scene by name."""
-
-    name: str
-    builder: str  # "module:function" returning a mujoco.MjSpec given an rng (or None)
-    cameras: tuple[str, ...]
-    default_camera: str
-
-    def build_spec(self, rng: np.random.Generator | None = None) -> mujoco.MjSpec:
-        module, function = self.builder.split(":")
-        return getattr(importlib.import_module(module), function)(rng)
+from formats.errors import UserError
+from sim.tasks import TaskDefinition, tasks
 
 
-SCENES: dict[str, SceneInfo] = {
-    "tea": SceneInfo("tea", "sim.tasks.tea_scene:build_tea_spec", ("demo", "overhead"), "demo"),
-    "greeting": SceneInfo(
-        "greeting", "sim.tasks.greeting_scene:build_greeting_spec", ("head_camera", "side"), "head_camera"
-    ),
-}
+class _Scenes(Mapping):
+    """The scenes by name: one per registered task (read from the registry on every access)."""
+
+    def __getitem__(self, name: str) -> TaskDefinition:
+        found = tasks()
+        if name not in found:
+            raise KeyError(name)
+        return found[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(tasks())
+
+    def __len__(self) -> int:
+        return len(tasks())
 
 
-def scene_info(name: str) -> SceneInfo:
+SceneInfo = TaskDefinition  # a scene is described by its task's definition
+SCENES: Mapping[str, TaskDefinition] = _Scenes()
+
+
+def scene_info(name: str) -> TaskDefinition:
     try:
         return SCENES[name]
     except KeyError:
-        raise ValueError(f"unknown scene {name!r}; expected one of {', '.join(SCENES)}") from None
+        raise UserError(f"unknown scene {name!r}; expected one of {', '.join(SCENES)}") from None
 
 
 @dataclass

@@ -118,7 +118,7 @@ def test_cli_errors_are_one_line(data, model_dir, tmp_path, capsys):
 
 
 def test_learning_never_imports_the_simulator_or_execution():
-    code = ("import sys, learning.train, learning.evaluate, learning.itbn_policy; "
+    code = ("import sys, learning.train, learning.evaluate, learning.policies.modeling_itbn; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('sim', 'execution', 'mujoco')))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"

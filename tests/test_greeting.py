@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from sim.labels import LabelError, export_trlfd, import_trlfd, parse_trlfd, to_trlfd
-from sim.tasks.greeting import ACTORS, VALID_COMBINATIONS, is_valid_response, plan_sessions, sample_participants
-from sim.tasks.greeting_audio import SAMPLE_RATE, read_wav
-from sim.tasks.greeting_dataset import generate_greeting
-from sim.tasks.greeting_session import GreetingConfig, run_demonstration
+from sim.tasks.greeting.protocol import ACTORS, VALID_COMBINATIONS, is_valid_response, plan_sessions, sample_participants
+from sim.tasks.greeting.audio import SAMPLE_RATE, read_wav
+from sim.tasks.greeting.dataset import generate_greeting
+from sim.tasks.greeting.session import GreetingConfig, run_demonstration
 from sim.video import read_video
 
 

@@ -6,7 +6,7 @@ import pytest
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 from sim.rendering import SceneRenderer, body_pixel_count
-from sim.tasks import greeting_scene as gs
+from sim.tasks.greeting import scene as gs
 
 # Measured at 640x480 in the nominal layout (full look): the head ~9,400-10,500 pixels, a resting
 # hand ~2,100, the waving hand ~1,900. The thresholds leave a factor of about three.

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from greeting_segments import write_greeting_dataset
 
-from learning.configuration_itbn import ItbnConfig
+from learning.policies.configuration_itbn import ItbnConfig
 from learning.dataset import Episode, Segment, load_dataset
 from learning.itbn import Itbn, ItbnBic, TemporalStatistics, episode_table, relation_node
 from learning.itbn_inference import CompiledInference, PgmpyInference, query_shape

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from greeting_segments import write_greeting_dataset
 
-from learning.configuration_itbn import ItbnConfig
+from learning.policies.configuration_itbn import ItbnConfig
 from learning.dataset import load_dataset
-from learning.itbn_policy import ItbnPolicy, ItbnReasoningModel, ObservationWindow, learn_waits
+from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow, learn_waits
 from learning.train import train_model
 
 ROBOT_WINDOWS = 4  # each robot action shows as ROBOT in the 4 windows after it starts

@@ -14,9 +14,9 @@ from greeting_segments import write_greeting_dataset
 from execution.cli import main
 from execution.greeting_loop import TABLE_I_RESPONSES, GreetingScenario, run_greeting_episode
 from execution.rollout import rollout, rollout_seeds
-from learning.configuration_itbn import paper_like_confusion
+from learning.policies.configuration_itbn import paper_like_confusion
 from learning.errors import UserError
-from learning.itbn_policy import ItbnPolicy, ItbnReasoningModel
+from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
 
 SMALL = dict(width=32, height=24)
@@ -75,7 +75,7 @@ def test_a_non_compliant_participant_is_prompted_then_left(policy, index):
 
 def test_a_wrong_action_fails_the_protocol():
     scenario = GreetingScenario.draw(0, np.random.default_rng(1), 1)
-    from sim.tasks.greeting_session import RobotAction
+    from sim.tasks.greeting.session import RobotAction
 
     actions = [RobotAction("sd", 1.0, 2.5), RobotAction("reward", 3.0, 4.0)]
     expected = scenario.expected_actions()

@@ -12,11 +12,11 @@ import pytest
 
 from execution.rollout import rollout, rollout_seeds
 from execution.tea_loop import TERMINAL_SUBTASKS, run_tea_episode
-from learning.configuration_itbn import paper_like_confusion
-from learning.itbn_policy import ItbnPolicy, ItbnReasoningModel
+from learning.policies.configuration_itbn import paper_like_confusion
+from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
 from sim.dataset import DatasetHeader, Segment, write_json
-from sim.tasks.tea_task import ACTORS, SUBTASKS, is_allowed, sample_order
+from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
 # Seconds each skill takes at the keyframes' speed (measured in TeaWorld).
 SKILL_S = {"turn_on_oven": 12.8, "add_water": 20.5, "add_teabag": 12.8, "add_sugar": 20.3, "add_milk": 18.1,

@@ -9,7 +9,7 @@ import mink
 import mujoco
 
 from sim.rendering import SceneRenderer, body_pixel_count
-from sim.tasks.tea_scene import (
+from sim.tasks.tea.scene import (
     CAMERAS,
     CUP_LIQUID_GEOM,
     HOME_KEY,

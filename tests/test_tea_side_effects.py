@@ -13,10 +13,10 @@ import pytest
 
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 from execution.rollout import rollout_seeds
-from sim.tasks.tea_effects import EffectParameters
-from sim.tasks.tea_scene import build_tea_spec, scoop_blocked
-from sim.tasks.tea_task import CANONICAL_ORDER
-from sim.tasks.tea_world import TeaWorld
+from sim.tasks.tea.effects import EffectParameters
+from sim.tasks.tea.scene import build_tea_spec, scoop_blocked
+from sim.tasks.tea.task import CANONICAL_ORDER
+from sim.tasks.tea.world import TeaWorld
 
 
 def rollout_layout(index: int) -> TeaWorld:

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
-from sim.tasks.keyframes import FORMAT, SKILLS_DIR, load_skill, load_trajectory
-from sim.tasks.tea_task import CANONICAL_ORDER, SUBTASKS, allowed_orders
-from sim.tasks.tea_world import SkillStyle, TeaWorld
+from sim.tasks.tea.keyframes import FORMAT, SKILLS_DIR, load_skill, load_trajectory
+from sim.tasks.tea.task import CANONICAL_ORDER, SUBTASKS, allowed_orders
+from sim.tasks.tea.world import SkillStyle, TeaWorld
 
 FAST_STARTS = 1  # in CI; with `-m slow` the other starts make 10 per skill
 SLOW_STARTS = 10

@@ -11,7 +11,7 @@ def register(subparsers) -> None:
         "demo",
         help="run the whole pipeline end to end on a small default",
         description=(
-            "For both tasks: render the scene, generate a few demonstrations, learn the ITBN-RM, roll it "
+            "For every task: render the scene, generate a few demonstrations, learn the ITBN-RM, roll it "
             "out in closed loop; writes stills, datasets, models, eval_info.json, .rrd recordings and "
             "MP4s into --out."
         ),

@@ -1,27 +1,32 @@
-"""``tlfd train`` and ``tlfd evaluate``: learn an ITBN-RM from a dataset, replay held-out sessions."""
+"""``tlfd train`` and ``tlfd evaluate``: learn a policy from a dataset, replay held-out sessions."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-TASKS = ("greeting", "tea")
-
 
 def register(subparsers) -> None:
+    from learning.policies.factory import DEFAULT_POLICY, POLICY_CLASSES
+    from sim.tasks import tasks
+
+    names = sorted(tasks())
     train = subparsers.add_parser(
         "train",
         help="learn the temporal structure (ITBN) and policy of a task from a dataset",
         description="Learn an ITBN-RM (structure by BIC hill climbing, parameters, learned waits) from the "
                     "labels of a dataset's training participants, and save it with a picture of its structure.",
     )
-    train.add_argument("task", choices=TASKS, help="the task of the dataset")
+    train.add_argument("task", choices=names, help="the task of the dataset")
+    train.add_argument("--policy", choices=sorted(POLICY_CLASSES), default=DEFAULT_POLICY,
+                       help=f"the kind of policy to learn (default {DEFAULT_POLICY}: TR-LfD's ITBN-RM)")
     train.add_argument("--data", type=Path, required=True, help="the dataset directory (with dataset.json)")
     train.add_argument("--out", type=Path, required=True, help="the model directory to write")
     train.add_argument("--estimator", choices=("mle", "bdeu"), default=None,
                        help="parameter estimator: maximum likelihood or a BDeu prior (default: the config's, mle)")
     train.add_argument("--config", type=Path, default=None,
-                       help="a JSON file of ItbnConfig fields to use instead of the defaults")
+                       help="a JSON file of the policy's configuration fields (ItbnConfig for itbn) to use "
+                            "instead of the defaults")
     train.set_defaults(func=run_train)
 
     evaluate = subparsers.add_parser(
@@ -30,7 +35,7 @@ def register(subparsers) -> None:
         description="Replay each test session as a stream of observation windows and report session-level "
                     "accuracy and the accuracy of each atomic action (metrics.json and a table).",
     )
-    evaluate.add_argument("task", choices=TASKS, help="the task of the model and the dataset")
+    evaluate.add_argument("task", choices=names, help="the task of the model and the dataset")
     evaluate.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
     evaluate.add_argument("--data", type=Path, required=True, help="the dataset directory to replay")
     evaluate.add_argument("--observations", choices=("oracle", "noisy"), default="oracle",
@@ -50,13 +55,17 @@ def register(subparsers) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from learning.configuration_itbn import ItbnConfig
+    from formats.errors import UserError
+    from learning.policies.factory import policy_class
     from learning.train import train_model
 
-    config = ItbnConfig.load(args.config) if args.config is not None else ItbnConfig()
+    cls = policy_class(args.policy)
+    config = cls.load_config(args.config) if args.config is not None else cls.default_config()
     if args.estimator is not None:
+        if not hasattr(config, "estimator"):
+            raise UserError(f"--estimator does not apply to --policy {args.policy}")
         config.estimator = args.estimator
-    train_model(args.task, args.data, args.out, config, report=print)
+    train_model(args.task, args.data, args.out, config, report=print, policy=args.policy)
     return 0
 
 

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 
-def _common(parser: argparse.ArgumentParser, width: int, height: int) -> None:
+def _common(parser: argparse.ArgumentParser, width: int, height: int, observers: tuple[str, ...]) -> None:
     parser.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
     parser.add_argument("--episodes", type=int, required=True, help="number of rollouts")
     parser.add_argument("--out", type=Path, required=True, help="folder for eval_info.json (and videos); a rerun into the same folder "
@@ -14,9 +14,11 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the seed of all rollouts (default 0)")
     parser.add_argument("--workers", type=int, default=1,
                         help="parallel processes; the results are the same for any number (default 1)")
-    parser.add_argument("--observer", choices=("oracle", "noisy"), default="oracle",
-                        help="window observations from the simulator's ground truth, exactly or through a "
-                             "confusion matrix (default oracle)")
+    parser.add_argument("--observer", choices=observers, default="oracle",
+                        help="what classifies each window: oracle and noisy read the simulator's ground truth "
+                             "(exactly, or through a confusion matrix), as yardsticks (default oracle)")
+    parser.add_argument("--observer-model", type=Path, default=None,
+                        help="the model folder of a learned observer")
     parser.add_argument("--confusion", type=Path, default=None,
                         help="JSON confusion matrix {true: {observed: p}} over ROBOT, HUMAN, NULL for the noisy "
                              "observer (default: about 5%% of windows wrong)")
@@ -32,22 +34,19 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int) -> None:
 
 
 def register(subparsers) -> None:
+    from execution.observers import observer_names
+    from execution.tasks import runtimes
+
     parser = subparsers.add_parser(
         "rollout", help="run a trained policy in closed loop in the simulator; report success",
-        description="Run closed-loop rollouts: the simulator is filmed, windows are observed, the ITBN-RM "
+        description="Run closed-loop rollouts: the simulator is filmed, windows are observed, the policy "
                     "decides, the executor performs; writes eval_info.json (pc_success, per-episode actions).")
-    tasks = parser.add_subparsers(dest="task", metavar="TASK", parser_class=type(parser))
-    tasks.required = True
-    tea = tasks.add_parser("tea", help="tea making from random object placements",
-                           description="Tea rollouts from randomised placements; a rollout succeeds when every "
-                                       "sub-task's effect is reached in an order the task allows.")
-    _common(tea, 64, 64)
-    tea.set_defaults(func=run)
-    greeting = tasks.add_parser("greeting", help="the greeting intervention with new simulated participants",
-                                description="Greeting rollouts with participants not in the training data, "
-                                            "balanced over Table I's response combinations; prints Table I.")
-    _common(greeting, 64, 48)
-    greeting.set_defaults(func=run)
+    task_parsers = parser.add_subparsers(dest="task", metavar="TASK", parser_class=type(parser))
+    task_parsers.required = True
+    for name, runtime in runtimes().items():
+        sub = task_parsers.add_parser(name, help=runtime.rollout_help, description=runtime.rollout_description)
+        _common(sub, *runtime.rollout_size, observers=observer_names())
+        sub.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,5 +54,6 @@ def run(args: argparse.Namespace) -> int:
 
     rollout(args.task, args.model, args.episodes, args.out, seed=args.seed, workers=args.workers,
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
-            width=args.width, height=args.height, preset=args.preset, render=args.render, report=print)
+            width=args.width, height=args.height, preset=args.preset, render=args.render,
+            observer_model=args.observer_model, report=print)
     return 0

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.tasks.greeting_audio import Voice, utterance_duration
+from sim.tasks.greeting.audio import Voice, utterance_duration
 
 ROBOT_ACTIONS = ("sd", "prompt", "reward", "abort")
 LABELS = ROBOT_ACTIONS + ("response",)
@@ -39,8 +39,12 @@ INVALID_COMBINATIONS = ((), ("gaze",))
 NAMES = ("Alex", "Sam", "Maya", "Leo", "Nora", "Ben", "Ella", "Max", "Lina", "Theo", "Ivy", "Omar")
 
 
+# A response counts (the study's rule) when it has a gesture or speech; gaze alone does not.
+RESPONSE_MODALITIES = frozenset({"gesture", "speech"})
+
+
 def is_valid_response(modalities: tuple[str, ...] | list[str]) -> bool:
-    return "gesture" in modalities or "speech" in modalities
+    return any(m in RESPONSE_MODALITIES for m in modalities)
 
 
 def utterance(action: str, name: str) -> str:
@@ -198,6 +202,37 @@ class ParticipantBehaviour:
             return BehaviourState(glancing, False, False, False,
                                   3 * idle_yaw + 0.25 * np.sin(1.7 * t + self._idle_phase[1]))
         return BehaviourState(glancing, False, False, False, idle_yaw if glancing else 0.55 + idle_yaw)
+
+    def events(self, t: float) -> list[tuple[str, float, float]]:
+        """Everything the participant did before ``t`` as (kind, start, end): each modality of the
+        response (gaze, gesture, speech), gaze at the robot between responses, and fidgeting; an
+        event still going on ends at ``t``. Valid or not: judging is the observer's business."""
+        plan = self.plan
+        events: list[tuple[str, float, float]] = []
+        response = None
+        if self.response_start is not None and self.response_start < t:
+            response = (self.response_start, min(self.response_end, t))
+            events.extend((modality, *response) for modality in plan.modalities)
+        if plan.modalities == ("gaze",):
+            looking = [(0.0, t)]
+        elif not plan.compliant and plan.non_compliant_style == "look_away":
+            looking = []
+        else:
+            # Even glance periods are spent looking at the robot (see ``state``).
+            bounds = np.concatenate([[0.0], self._glances])
+            looking = [(float(bounds[k]), float(min(bounds[k + 1], t)))
+                       for k in range(0, len(bounds) - 1, 2) if bounds[k] < t]
+        for start, end in looking:
+            if response is None:
+                events.append(("gaze", start, end))
+                continue
+            # While responding the participant looks at the robot only if gaze is in the response.
+            for piece in ((start, min(end, response[0])), (max(start, response[1]), end)):
+                if piece[1] > piece[0]:
+                    events.append(("gaze", *piece))
+        if not plan.compliant and plan.non_compliant_style == "fidget":
+            events.append(("fidgeting", 0.0, t))
+        return sorted(events, key=lambda e: (e[1], e[0]))
 
     def _glance_index(self, t: float) -> int:
         return int(np.searchsorted(self._glances, t))

@@ -22,7 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-ASSETS_DIR = Path(__file__).resolve().parents[1] / "assets"
+ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
 ROBOT_XML = ASSETS_DIR / "yumi.xml"
 TABLE_XML = ASSETS_DIR / "tea_table.xml"
 

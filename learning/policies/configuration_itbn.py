@@ -12,34 +12,26 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from learning.dataset import write_json_atomic
-from learning.errors import ModelError
+from formats.atomic import write_json_atomic
+from formats.errors import ModelError
+from learning.perception.confusion import paper_like_confusion, validate_confusion
+from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
 
-OBSERVATION_CLASSES: tuple[str, ...] = ("ROBOT", "HUMAN", "NULL")
-
-
-def paper_like_confusion() -> dict[str, dict[str, float]]:
-    """P(observed class | true class) of the window classifiers: about 5% of windows wrong.
-
-    Ours: TR-LfD's audio and optical-flow CNNs were each right on roughly 95% of windows; the
-    errors are split between the two other classes.
-    """
-    return {
-        "ROBOT": {"ROBOT": 0.95, "HUMAN": 0.02, "NULL": 0.03},
-        "HUMAN": {"ROBOT": 0.02, "HUMAN": 0.94, "NULL": 0.04},
-        "NULL": {"ROBOT": 0.02, "HUMAN": 0.03, "NULL": 0.95},
-    }
+__all__ = ["ItbnConfig", "OBSERVATION_CLASSES", "paper_like_confusion", "validate_confusion"]
 
 
 @dataclass
 class ItbnConfig:
     """Every hyper-parameter of learning the ITBN and of running its policy."""
 
+    # The policy type this configuration belongs to (learning.policies.factory).
+    type: str = "itbn"
     # Tolerance (s) for equal endpoints in Allen relations. Ours: the paper compares exact signs
     # (eq. 1); 0.1 s is about 1.5 frames at 15 fps, so frame-rounded labels keep their meaning.
     eps: float = 0.1
-    # Observation windows of 20 frames every 7 frames at 15 fps (TR-LfD code: AUD_FRAME_SIZE = 20,
-    # AUD_STRIDE = 7; the NAO camera ran at 15 fps).
+    # Observation windows of 20 frames every 7 (TR-LfD code: AUD_FRAME_SIZE = 20, AUD_STRIDE = 7).
+    # fps is the demonstrations' frame rate: training sets it from the dataset (the NAO camera
+    # ran at 15 fps; the tea camera at 10).
     window_frames: int = 20
     stride_frames: int = 7
     fps: float = 15.0
@@ -69,6 +61,7 @@ class ItbnConfig:
 
     def __post_init__(self) -> None:
         checks = [
+            (self.type == "itbn", f"type must be 'itbn', got {self.type!r}"),
             (self.eps >= 0, "eps must be >= 0"),
             (self.window_frames > 0 and self.stride_frames > 0, "window_frames and stride_frames must be > 0"),
             (self.fps > 0, "fps must be > 0"),
@@ -90,6 +83,10 @@ class ItbnConfig:
     @property
     def window_s(self) -> float:
         return self.window_frames / self.fps
+
+    @property
+    def windows(self) -> WindowSpec:
+        return WindowSpec(self.window_frames, self.stride_frames, self.window_min_overlap_frames)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -119,16 +116,3 @@ class ItbnConfig:
         if not isinstance(data, dict):
             raise ModelError(f"{path}: expected a JSON object")
         return cls.from_dict(data, source=str(path))
-
-
-def validate_confusion(matrix: Any, source: str) -> dict[str, dict[str, float]]:
-    """Check a confusion matrix {true: {observed: probability}} over ROBOT, HUMAN, NULL."""
-    if not isinstance(matrix, dict) or set(matrix) != set(OBSERVATION_CLASSES):
-        raise ValueError(f"{source}: expected rows for exactly {', '.join(OBSERVATION_CLASSES)}")
-    for true_class, row in matrix.items():
-        if not isinstance(row, dict) or set(row) != set(OBSERVATION_CLASSES):
-            raise ValueError(f"{source}: row {true_class} needs columns {', '.join(OBSERVATION_CLASSES)}")
-        values = list(row.values())
-        if any(not isinstance(v, (int, float)) or v < 0 for v in values) or abs(sum(values) - 1.0) > 1e-6:
-            raise ValueError(f"{source}: row {true_class} must hold non-negative numbers summing to 1")
-    return matrix

@@ -14,10 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from sim.dataset import DatasetHeader, generate, write_json
-from sim.tasks.greeting import ACTORS, LABELS, Participant, SessionPlan, plan_sessions, sample_participants
-from sim.tasks.greeting_audio import SAMPLE_RATE
-from sim.tasks.greeting_session import GreetingConfig, run_demonstration
+from formats.atomic import write_json_atomic
+from formats.dataset import DatasetHeader
+from formats.errors import UserError
+from sim.dataset import generate
+from sim.tasks.greeting.protocol import ACTORS, LABELS, Participant, SessionPlan, plan_sessions, sample_participants
+from sim.tasks.greeting.audio import SAMPLE_RATE
+from sim.tasks.greeting.session import GreetingConfig, run_demonstration
 from sim.video import VideoWriter
 
 STUDY_COMPLIANT_SHARE = 12 / 18
@@ -34,9 +37,9 @@ class GreetingStudy:
     def design(episodes: int, participants: int, seed: int, max_prompts: int,
                compliant_share: float = STUDY_COMPLIANT_SHARE) -> "GreetingStudy":
         if participants < 1 or episodes < 1:
-            raise ValueError("--episodes and --participants must be at least 1")
+            raise UserError("--episodes and --participants must be at least 1")
         if not 0.0 <= compliant_share <= 1.0:
-            raise ValueError(f"--compliant-share must be in [0, 1], got {compliant_share}")
+            raise UserError(f"--compliant-share must be in [0, 1], got {compliant_share}")
         rng = np.random.default_rng(np.random.SeedSequence([seed, 0x57D1]))
         people = sample_participants(participants, rng)
         per_person = [list(range(p, episodes, participants)) for p in range(participants)]
@@ -63,7 +66,7 @@ class GreetingEpisode:
         with VideoWriter(folder / "video.mp4", self.config.fps, self.config.width, self.config.height) as video:
             record = run_demonstration(participant, plan, rng, self.config, layout_rng, frame_sink=video.write)
         record.audio.write_wav(folder / "audio.wav")
-        write_json(folder / "segments.json", [s.to_json() for s in record.segments])
+        write_json_atomic(folder / "segments.json", [s.to_json() for s in record.segments])
         gaze = "gaze" in plan.modalities
         return {
             "seed": int(seed_seq.generate_state(1)[0]),
@@ -93,9 +96,9 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
                       progress: bool = True) -> list[dict[str, Any]]:
     """Generate (or complete) a greeting dataset at ``out``; returns every episode's meta."""
     if max_prompts < 0:
-        raise ValueError(f"--max-prompts must be >= 0, got {max_prompts}")
+        raise UserError(f"--max-prompts must be >= 0, got {max_prompts}")
     if fps < 1:
-        raise ValueError(f"--fps must be at least 1, got {fps}")
+        raise UserError(f"--fps must be at least 1, got {fps}")
     config = GreetingConfig(fps=fps, width=width, height=height, max_prompts=max_prompts, preset=preset)
     from sim.rendering import check_size
     from sim.scenes import load_scene
@@ -103,7 +106,7 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
     check_size(load_scene("greeting").model, width, height)
     study = GreetingStudy.design(episodes, participants, seed, max_prompts, compliant_share)
     header = DatasetHeader(
-        task="greeting", labels=LABELS, actors=ACTORS, fps=fps, width=width, height=height,
+        task="greeting", labels=LABELS, actors=ACTORS, fps=fps, width=width, height=height, group_by="participant",
         cameras=(config.camera,), render_preset=preset, seed=seed, episodes=episodes,
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
                "audio_sample_rate": SAMPLE_RATE},

@@ -26,8 +26,13 @@ that always came before it may still be open.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import os
+import shutil
+import subprocess
 from collections import defaultdict
+from collections.abc import Callable
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,41 +40,19 @@ from typing import Any
 
 import numpy as np
 
-from learning.configuration_itbn import OBSERVATION_CLASSES, ItbnConfig
-from learning.dataset import Episode, event_label, write_json_atomic
-from learning.errors import ModelError
+from formats.atomic import write_json_atomic, write_text_atomic
+from formats.errors import ModelError
+from learning.dataset import Episode, episode_events, event_label
 from learning.intervals import inverse, nearest_relation, relation
 from learning.itbn import Itbn, relation_node
 from learning.itbn_inference import make_inference
+from learning.perception.labels import HUMAN, NULL, ROBOT, WindowSpec
+from learning.policies.configuration_itbn import ItbnConfig
+from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot, TrainingData
 
-ROBOT, HUMAN, NULL = OBSERVATION_CLASSES
+__all__ = ["ItbnPolicy", "ItbnReasoningModel", "ReasoningState", "Decision", "ObservationWindow", "NULL"]
 MODEL_FORMAT = "tlfd-itbn-rm"
 MODEL_VERSION = 1
-
-
-@dataclass(frozen=True)
-class ObservationWindow:
-    """What the perception saw in one window: ROBOT, HUMAN or NULL, over [start_s, end_s]."""
-
-    start_s: float
-    end_s: float
-    observation: str
-
-    def __post_init__(self) -> None:
-        if self.observation not in OBSERVATION_CLASSES:
-            raise ValueError(f"observation must be one of {', '.join(OBSERVATION_CLASSES)}, got {self.observation!r}")
-        if not self.start_s <= self.end_s:
-            raise ValueError(f"window start {self.start_s} is after its end {self.end_s}")
-
-
-@dataclass(frozen=True)
-class Decision:
-    """An event the policy took: a robot action it starts, or a person's event it detected."""
-
-    time_s: float
-    event: str
-    kind: str  # "action" or "detection"
-    posterior: float
 
 
 @dataclass
@@ -98,7 +81,7 @@ def learn_waits(episodes: Sequence[Episode], actors: dict[str, str], events: Seq
     """
     gaps: dict[str, list[float]] = defaultdict(list)
     for episode in episodes:
-        named = episode.events()
+        named = episode_events(episode)
         for (a, segment_a), (b, segment_b) in zip(named, named[1:]):
             if actors[event_label(b)] == "robot":
                 gaps[a].append(segment_b.start_s - segment_a.end_s)
@@ -111,7 +94,7 @@ def median_durations(episodes: Sequence[Episode], events: Sequence[str]) -> dict
     """The median duration of each event in the demonstrations."""
     durations: dict[str, list[float]] = defaultdict(list)
     for episode in episodes:
-        for name, segment in episode.events():
+        for name, segment in episode_events(episode):
             durations[name].append(segment.end_s - segment.start_s)
     return {e: float(np.median(durations[e])) for e in events if durations[e]}
 
@@ -141,6 +124,20 @@ class ItbnReasoningModel:
             durations_s=median_durations(episodes, itbn.events),
             config=config, training=dict(training or {}),
         )
+
+    def describe(self) -> str:
+        """The learned model in words: structure, start and terminal nodes, waits, split."""
+        training = self.training
+        lines = [
+            f"task {self.task}: trained on {training.get('train_episodes')} episodes of "
+            f"{len(training.get('train_groups', []))} {training.get('split_key')} group(s); held out: "
+            f"{', '.join(training.get('test_groups', []))}",
+            self.itbn.describe(),
+            f"start nodes: {', '.join(self.start_nodes)}; terminal nodes: {', '.join(self.terminal_nodes)}",
+            "waits after each event (s): " + ", ".join(
+                f"{e} {self.waits_s[e]:.2f}" for e in self.itbn.events if e not in self.terminal_nodes),
+        ]
+        return "\n".join(lines)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -186,7 +183,30 @@ class ItbnReasoningModel:
             raise ModelError(f"{path}: missing field {exc}") from None
 
 
-class ItbnPolicy:
+def format_state(t: float, state: ReasoningState, wait_left_s: float | None) -> str:
+    """The ITBN-RM state S_t as a short markdown document."""
+    times = ", ".join(f"{event} [{start:.2f}, {end:.2f}]" for event, (start, end) in state.event_times.items())
+    wait = "robot busy" if wait_left_s is None else f"{wait_left_s:.2f} s"
+    return (f"**t = {t:.2f} s**\n\n"
+            f"- open list O_a: {', '.join(state.open_events) or '(empty)'}\n"
+            f"- event times T_a: {times or '(none yet)'}\n"
+            f"- last event a_t-1: {state.last_event or '(none)'}\n"
+            f"- wait left w: {wait}\n")
+
+
+def render_png(dot_path: Path) -> Path | None:
+    """Render a DOT file to PNG with graphviz when its ``dot`` program is installed."""
+    dot = shutil.which("dot")
+    if dot is None:
+        return None
+    png = dot_path.with_suffix(".png")
+    tmp = png.with_name(f".{png.name}.tmp")
+    subprocess.run([dot, "-Tpng", str(dot_path), "-o", str(tmp)], check=True, capture_output=True)
+    os.replace(tmp, png)
+    return png
+
+
+class ItbnPolicy(Policy):
     """Algorithm 1 of TR-LfD over a stream of observation windows.
 
     ``action_end`` says how the policy learns that its own action ended: ``"observed"`` (the
@@ -194,14 +214,84 @@ class ItbnPolicy:
     ``action_finished``). ``inference`` is ``"fast"`` (compiled tables) or ``"pgmpy"``.
     """
 
+    type = "itbn"
+
     def __init__(self, model: ItbnReasoningModel, inference: str = "fast", action_end: str = "observed"):
-        if action_end not in ("observed", "reported"):
-            raise ValueError(f"action_end must be 'observed' or 'reported', got {action_end!r}")
+        super().__init__(action_end)
         self.model = model
         self.config = model.config
         self.inference = make_inference(model.itbn, inference)
-        self.action_end = action_end
         self.reset()
+
+    # -- the Policy contract -------------------------------------------------------------------
+    @property
+    def task(self) -> str:
+        return self.model.task
+
+    @property
+    def windows(self) -> WindowSpec:
+        return self.config.windows
+
+    @property
+    def fps(self) -> float:
+        return self.config.fps
+
+    @property
+    def training(self) -> dict[str, Any]:
+        return self.model.training
+
+    def demonstrated_repeats(self, label: str) -> int:
+        """The model's events of ``label`` (``prompt``, ``prompt#2``, ...)."""
+        return sum(event_label(e) == label for e in self.model.itbn.events)
+
+    @classmethod
+    def from_pretrained(cls, model_dir: Path, inference: str = "fast", action_end: str = "observed") -> "ItbnPolicy":
+        return cls(ItbnReasoningModel.load(Path(model_dir)), inference=inference, action_end=action_end)
+
+    @classmethod
+    def default_config(cls) -> ItbnConfig:
+        return ItbnConfig()
+
+    @classmethod
+    def load_config(cls, path: Path) -> ItbnConfig:
+        return ItbnConfig.load(path)
+
+    @classmethod
+    def train(cls, data: TrainingData, out_dir: Path, config: ItbnConfig | None = None,
+              report: Callable[[str], None] | None = None) -> Path:
+        """Learn an ITBN-RM from ``data.train``; save ``model.json``, ``config.json`` and the structure."""
+        config = dataclasses.replace(config or ItbnConfig(), fps=data.dataset.fps)
+        dataset = data.dataset
+        model = ItbnReasoningModel.learn(dataset.task, data.train, dataset.actors, dataset.labels, config, data.info)
+        out = model.save(Path(out_dir))
+        dot_path = out / "structure.dot"
+        write_text_atomic(dot_path, model.itbn.to_dot())
+        summary = model.describe()
+        write_text_atomic(out / "structure.txt", summary + "\n")
+        png = render_png(dot_path)
+        if report is not None:
+            report(summary)
+            report(f"model: {out / 'model.json'}; structure: {png or dot_path}")
+        return out
+
+    def snapshot(self, t: float) -> PolicySnapshot:
+        """The state S_t at ``t`` and the posterior of every open robot event, were it started at ``t``."""
+        state, model = self.state, self.model
+        occurred = frozenset(state.event_times)
+        candidates = {}
+        for event in state.open_events:
+            if model.itbn.actors[event] != "robot":
+                continue
+            interval = (t, t + model.durations_s.get(event, 0.0))
+            # The same admissibility and query as the policy's own choice (_act).
+            relations = self._admissible_relations(event, interval)
+            candidates[event] = 0.0 if relations is None else \
+                float(self.inference.posterior(event, occurred, relations, ROBOT))
+        wait_left = None
+        if state.last_event is not None and not state.robot_busy:
+            wait_left = max(0.0, (state.wait_s or 0.0) - (t - state.event_times[state.last_event][1]))
+        return PolicySnapshot(t, candidates, {} if wait_left is None else {"wait_left_s": wait_left},
+                              format_state(t, state, wait_left))
 
     def reset(self) -> None:
         """Start a new session."""
@@ -225,9 +315,9 @@ class ItbnPolicy:
 
     # -- the executor's side -------------------------------------------------------------------
     def action_finished(self, end_s: float) -> None:
-        """The robot's last action ended at ``end_s`` (for ``action_end="reported"``)."""
+        """The robot's last action ended at ``end_s`` (heeded with ``action_end="reported"``)."""
         state = self.state
-        if not state.robot_busy or state.last_robot_action is None:
+        if self.action_end != "reported" or not state.robot_busy or state.last_robot_action is None:
             return
         start, _ = state.event_times[state.last_robot_action]
         state.event_times[state.last_robot_action] = (start, max(start, end_s))

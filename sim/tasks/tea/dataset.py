@@ -5,7 +5,7 @@ about 2 minutes of 7 sub-tasks, filmed at 10 fps. A :class:`Demonstrator` is a s
 how fast they move, how long they pause between sub-tasks, how much their hand trembles;
 episode ``i`` is performed by demonstrator ``i % D``. The demonstrator chooses the order
 (``canonical`` or ``varied`` within the task's partial order) and the style; the skills
-themselves come from the keyframe files, performed by :class:`sim.tasks.tea_world.TeaWorld`.
+themselves come from the keyframe files, performed by :class:`sim.tasks.tea.world.TeaWorld`.
 """
 
 from __future__ import annotations
@@ -16,8 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from sim.dataset import DatasetHeader, Segment, generate, write_json
-from sim.tasks.tea_task import ACTORS, SUBTASKS, is_allowed, sample_order
+from formats.atomic import write_json_atomic
+from formats.dataset import DatasetHeader, Segment
+from formats.errors import UserError
+from sim.dataset import generate
+from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
 CAMERA = "demo"
 NAMES = ("ana", "ben", "chen", "dara", "eli", "fay", "gus", "hana")
@@ -69,8 +72,11 @@ class TeaEpisode:
     dataset_seed: int
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence, folder: Path) -> dict[str, Any]:
+        from contextlib import nullcontext
+
+        from sim.depth import DepthWriter
         from sim.rendering import SceneRenderer
-        from sim.tasks.tea_world import SkillStyle, TeaWorld
+        from sim.tasks.tea.world import SkillStyle, TeaWorld
         from sim.video import VideoWriter
 
         cfg = self.config
@@ -87,7 +93,6 @@ class TeaEpisode:
 
             recorder = EpisodeRecorder(Path(cfg.rerun_parts) / f"{index:06d}.rrd", "temporal-lfd",
                                        f"tea-dataset-{self.dataset_seed}", f"episodes/{index:06d}")
-        depth_frames: list[np.ndarray] = []
         frame_dt = 1.0 / cfg.fps
         frames = 0
 
@@ -97,8 +102,8 @@ class TeaEpisode:
             while frames * frame_dt <= t + 1e-9:
                 image = renderer.rgb(world.data, CAMERA)
                 video.write(image)
-                if cfg.depth:
-                    depth_frames.append(np.round(renderer.depth(world.data, CAMERA) * 1000).astype(np.uint16))
+                if depth is not None:
+                    depth.write(np.round(renderer.depth(world.data, CAMERA) * 1000).astype(np.uint16))
                 if recorder is not None:
                     recorder.image(t, "camera/demo", image)
                     for side, pose in world.gripper_poses().items():
@@ -110,7 +115,9 @@ class TeaEpisode:
         results = []
         styles = []
         try:
-            with VideoWriter(folder / "video.mp4", cfg.fps, cfg.width, cfg.height) as video:
+            # Depth frames stream to a file in the episode's folder (memory stays at one frame).
+            with (VideoWriter(folder / "video.mp4", cfg.fps, cfg.width, cfg.height) as video,
+                  (DepthWriter(folder / "depth.npz", cfg.width, cfg.height) if cfg.depth else nullcontext()) as depth):
                 on_tick(world.t)
                 world.idle(float(rng.uniform(*person.pause_s)), on_tick)
                 for label in order:
@@ -141,9 +148,7 @@ class TeaEpisode:
         success = (len(results) == len(order) and all(r.success for r in results)
                    and all(state[label] for label in order) and complete
                    and all(_segment_agrees(s, timeline.get(s.label)) for s in segments))
-        write_json(folder / "segments.json", [s.to_json() for s in segments])
-        if cfg.depth:
-            np.savez_compressed(folder / "depth.npz", depth_mm=np.stack(depth_frames))
+        write_json_atomic(folder / "segments.json", [s.to_json() for s in segments])
         errors = np.array([[r.tracking_error_mean_m, r.tracking_error_max_m] for r in results])
         return {
             "seed": int(seed_seq.generate_state(1)[0]),
@@ -178,11 +183,11 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
     from sim.scenes import load_scene
 
     if order not in ("canonical", "varied"):
-        raise ValueError(f"--order must be canonical or varied, got {order!r}")
+        raise UserError(f"--order must be canonical or varied, got {order!r}")
     if episodes < 1 or demonstrators < 1 or fps < 1:
-        raise ValueError("--episodes, --demonstrators and --fps must be at least 1")
+        raise UserError("--episodes, --demonstrators and --fps must be at least 1")
     if not 1 <= subtasks <= len(SUBTASKS):
-        raise ValueError(f"--subtasks must be between 1 and {len(SUBTASKS)}, got {subtasks}")
+        raise UserError(f"--subtasks must be between 1 and {len(SUBTASKS)}, got {subtasks}")
     check_size(load_scene("tea").model, width, height)
     out = Path(out)
     people = Demonstrator.sample(demonstrators, np.random.default_rng(np.random.SeedSequence([seed, 0x7EA])))

@@ -2,7 +2,7 @@
 
 :class:`TeaWorld` is what a demonstrator and the closed loop drive: ``start_skill(label)`` then
 ``step()`` until ``skill_running`` is false (or ``run_skill``), with ``task_state()`` read from
-the simulator's effects (:mod:`sim.tasks.tea_effects`), never from the skills' word.
+the simulator's effects (:mod:`sim.tasks.tea.effects`), never from the skills' word.
 
 Timing: the control tick is 1/:data:`TeaWorld.CONTROL_HZ` = 4 ms, two 2 ms physics steps: one IK
 solve and one set of position commands per tick (250 Hz, whole physics steps; 200 Hz would be
@@ -14,7 +14,7 @@ fails at once with a reason otherwise. While it runs it fails, and stops where i
 gripper closes on nothing, when the IK cannot converge on its target or when the arm cannot
 follow it. A skill that runs to the end succeeds when its effect holds in the task state. Grasps
 are weld equalities switched on when the fingers have closed on the object (see
-:func:`sim.tasks.tea_scene.attach_grasp`); they are switched off when the gripper opens. A failed
+:func:`sim.tasks.tea.scene.attach_grasp`); they are switched off when the gripper opens. A failed
 skill keeps what it holds.
 """
 
@@ -29,9 +29,9 @@ import mujoco
 import numpy as np
 
 from sim.tasks.joint_motion import minimum_jerk
-from sim.tasks.keyframes import HOME_FRAME, KeyframeTrajectory, keyframe_start_times, load_skill
-from sim.tasks.tea_effects import TeaEffects
-from sim.tasks.tea_scene import (
+from sim.tasks.tea.keyframes import HOME_FRAME, KeyframeTrajectory, keyframe_start_times, load_skill
+from sim.tasks.tea.effects import TeaEffects
+from sim.tasks.tea.scene import (
     ARMS,
     GRIPPER_CLOSED,
     GRIPPER_OPEN,
@@ -47,8 +47,8 @@ from sim.tasks.tea_scene import (
     release_grasp,
     tool_site,
 )
-from sim.tasks.tea_task import SUBTASKS
-from sim.tasks.tracker import DualArmTracker, TrackerConfig, se3_from_matrix, smooth_pose
+from sim.tasks.tea.task import SUBTASKS
+from sim.tasks.tea.tracker import DualArmTracker, TrackerConfig, se3_from_matrix, smooth_pose
 
 GRASP_DISTANCE = 0.006  # each finger pad this close to the object's geoms for a grasp, metres
 REACH_TOLERANCE = (0.03, 0.15)  # IK error (m, rad) beyond which a keyframe is out of reach (a stall of 1-2 cm in

@@ -20,7 +20,7 @@ import numpy as np
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
+ASSETS = Path(__file__).resolve().parents[2] / "assets"
 NAO_XML = ASSETS / "nao.xml"
 PARTICIPANT_XML = ASSETS / "participant.xml"
 

@@ -17,14 +17,14 @@ import numpy as np
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
-from sim.dataset import Segment
+from formats.dataset import Segment
 from sim.rendering import SceneRenderer
-from sim.tasks import greeting_scene as scene_defs
-from sim.tasks.greeting import (
+from sim.tasks.greeting import scene as scene_defs
+from sim.tasks.greeting.protocol import (
     ACTORS, Operator, Participant, ParticipantBehaviour, SessionPlan, action_duration, is_valid_response,
     utterance,
 )
-from sim.tasks.greeting_audio import ROBOT_VOICE, SoundTrack, synthesize, utterance_duration
+from sim.tasks.greeting.audio import ROBOT_VOICE, SoundTrack, synthesize, utterance_duration
 from sim.tasks.joint_motion import MOTIONS_DIR, load_motions
 
 CONTROL_HZ = 100  # how often the gestures and the participant's servos get new targets
@@ -56,10 +56,13 @@ class RobotAction:
 
 @dataclass
 class SessionRecord:
-    """What a session produced: labelled intervals, frames, the sound track."""
+    """What a session produced: labelled intervals, the number of frames filmed, the sound track.
+
+    The frames themselves are not kept: they went to :func:`run_demonstration`'s ``frame_sink``
+    as they were rendered (or nowhere, without one).
+    """
 
     segments: list[Segment]
-    frames: list[np.ndarray]  # empty when a frame sink took them
     frame_count: int
     audio: SoundTrack
     duration_s: float
@@ -187,13 +190,12 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
                       frame_sink: Callable[[np.ndarray], None] | None = None) -> SessionRecord:
     """One session driven by the human operator (the demonstrator), filmed at ``config.fps``.
 
-    Frames go to ``frame_sink`` as they are rendered (a video writer, say); without one they
-    are kept in the record.
+    Frames go to ``frame_sink`` as they are rendered (a video writer, say) and are never kept,
+    so memory does not grow with the session; without a sink they are only counted
+    (``SessionRecord.frame_count``). ``config.render=False`` skips rendering altogether.
     """
     world = GreetingWorld(participant, plan, rng, config, layout_rng)
     operator = Operator(config.max_prompts, rng)
-    frames: list[np.ndarray] = []
-    sink = frame_sink or frames.append
     frame_count = 0
     frame_dt = 1.0 / config.fps
     next_action_at = operator.first_action_time()
@@ -205,7 +207,9 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
             t_frame = k * frame_dt
             world.advance(max(0.0, t_frame - world.t))
             if config.render:
-                sink(world.render())
+                frame = world.render()
+                if frame_sink is not None:
+                    frame_sink(frame)
                 frame_count += 1
             k += 1
             running = world.current_action
@@ -242,5 +246,5 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
         segments.append(Segment.from_times("response", "human", *response, config.fps))
     segments.sort(key=lambda s: (s.start_s, s.label))
     world.audio.trim(duration)
-    return SessionRecord(segments, frames, frame_count, world.audio, duration, [a.label for a in world.actions],
+    return SessionRecord(segments, frame_count, world.audio, duration, [a.label for a in world.actions],
                          operator.prompts_given, response)

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from sim.tasks.joint_motion import minimum_jerk
-from sim.tasks.tea_scene import (
+from sim.tasks.tea.scene import (
     ARMS,
     ROBOT_PREFIX,
     ROBOT_XML,

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from sim.tasks.tea_scene import (
+from sim.tasks.tea.scene import (
     CUP_INNER_BOTTOM,
     CUP_INNER_RADIUS,
     CUP_MAX_LIQUID_HEIGHT,
@@ -41,7 +41,7 @@ from sim.tasks.tea_scene import (
     set_pour_stream,
     set_sugar_visible,
 )
-from sim.tasks.tea_task import SUBTASKS
+from sim.tasks.tea.task import SUBTASKS
 
 # Points in the bodies' own frames, metres: where liquid leaves each spout, the spoon head's centre.
 PITCHER_LIP = np.array([0.056, 0.0, 0.15])

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.tasks.tea_scene import ARMS, GRASPABLE, TEA_OBJECTS
+from sim.tasks.tea.scene import ARMS, GRASPABLE, TEA_OBJECTS
 
 SKILLS_DIR = Path(__file__).parent / "skills"
 FORMAT = "tlfd-keyframe-skill"

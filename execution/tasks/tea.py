@@ -1,0 +1,291 @@
+"""Tea rollouts: the policy learned from the tea demonstrations makes tea from a random placement.
+
+The ITBN learned from the demonstrations' sub-task intervals chooses the next sub-task from those
+done (their intervals, as the executor reported them); the executor performs it with the
+demonstrations' own :class:`~sim.tasks.tea.world.TeaWorld` skills (keyframe trajectories tracked by
+mink) at the keyframes' speed, while the loop goes on filming at 10 fps and observing.
+
+A rollout succeeds when the task state read from the simulator shows every sub-task's effect
+reached, in an order the task allows (:func:`sim.tasks.tea.task.is_allowed`); a skill that fails
+ends the rollout.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learning.perception.window import PerceptionWindow
+from learning.policies.pretrained import Policy
+from execution.blueprints import RolloutRecorder
+from execution.perception_env import WAIT, PerceptionEnv
+from execution.observers import GroundTruth, TruthEvent
+from execution.runtime import EpisodeHook, FrameWindows, ObserverSpec, episode_record, run_episode
+from execution.tasks.base import TaskRuntime
+from sim.rendering import SceneRenderer
+from sim.tasks.tea.dataset import CAMERA
+from sim.tasks.tea.task import SUBTASKS, allowed_orders, is_allowed
+from sim.tasks.tea.world import SkillResult, SkillStyle, TeaWorld
+
+PERCEPTION_FPS = 10  # the tea demonstrations' camera rate (the MSS paper's 10 fps)
+# Every allowed order ends with these: the task is over once one of them has been performed.
+TERMINAL_SUBTASKS = frozenset(order[-1] for order in allowed_orders())
+
+
+class TeaSession:
+    """One tea episode as the closed loop sees it: the world filmed in windows, the skill executor."""
+
+    def __init__(self, layout_rng: np.random.Generator, rng: np.random.Generator, window_frames: int,
+                 stride_frames: int, width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
+                 max_duration_s: float = 300.0, tail_s: float = 0.5, camera: str = CAMERA):
+        self.fps = PERCEPTION_FPS
+        self.world = TeaWorld(layout_rng, rng)
+        self.initial_object_poses = self.world.object_poses()
+        self.renderer = SceneRenderer(self.world.model, width, height, preset) if render else None
+        self.camera = camera
+        self.windows = FrameWindows(PERCEPTION_FPS, window_frames, stride_frames)
+        self.max_duration_s, self.tail_s = max_duration_s, tail_s
+        self.labelled_human_kinds: frozenset[str] = frozenset()  # nobody but the robot acts
+        self.frame_sinks: list[Callable[[float, np.ndarray | None], None]] = []
+        self.last_frame: np.ndarray | None = None
+        self.results: list[SkillResult] = []
+        self._running: str | None = None
+        self._running_since = 0.0
+        self._ended: list[float] = []
+
+    # -- the loop's side -------------------------------------------------------------------------
+    @property
+    def failed_skill(self) -> SkillResult | None:
+        """The skill that failed (the episode stops there), if one did."""
+        return next((r for r in self.results if not r.success), None)
+
+    @property
+    def timed_out(self) -> bool:
+        return self.ended_at is None and self.world.t >= self.max_duration_s
+
+    @property
+    def ended_at(self) -> float | None:
+        last = self.results[-1] if self.results else None
+        return last.end_s if last is not None and last.label in TERMINAL_SUBTASKS else None
+
+    @property
+    def done(self) -> bool:
+        ended = self.ended_at
+        return self.failed_skill is not None or self.timed_out or (ended is not None and self.world.t >= ended + self.tail_s - 1e-9)
+
+    @property
+    def robot_busy(self) -> bool:
+        return self._running is not None
+
+    def next_window(self) -> PerceptionWindow:
+        windows = self.windows
+        while True:
+            t = windows.next_frame_time()
+            self._run_until(t)
+            frame = self.renderer.rgb(self.world.data, self.camera) if self.renderer is not None else None
+            for sink in self.frame_sinks:
+                sink(t, frame)
+            self.last_frame = frame
+            windows.add(frame)
+            if windows.window_ends_before_next_frame():
+                break
+        self._run_until(windows.next_frame_time())
+        return windows.window()
+
+    def pop_ended_actions(self) -> list[float]:
+        ended, self._ended = self._ended, []
+        return ended
+
+    def start_action(self, label: str, style: SkillStyle = SkillStyle()) -> None:
+        self.world.start_skill(label, style)
+        self._running, self._running_since = label, self.world.t
+        self._collect()  # a failed precondition ends the skill at once
+
+    def truth(self) -> GroundTruth:
+        """The robot's skills up to now (one still running ends now)."""
+        events = [TruthEvent("robot", r.label, r.start_s, r.end_s) for r in self.results]
+        if self._running is not None:
+            events.append(TruthEvent("robot", self._running, self._running_since, self.world.t))
+        return GroundTruth(self.world.t, tuple(events))
+
+    def _run_until(self, t: float) -> None:
+        # Control ticks are 4 ms and frames 100 ms: every frame time is a tick (up to rounding).
+        while self.world.t < t - 1e-6:
+            self.world.step()
+            self._collect()
+
+    def _collect(self) -> None:
+        if self._running is not None and not self.world.skill_running:
+            result = self.world.skill_result()
+            self.results.append(result)
+            self._ended.append(result.end_s)
+            self._running = None
+
+    # -- the episode's record --------------------------------------------------------------------
+    def effects_order(self) -> list[str]:
+        """The sub-tasks whose effects were reached, in the order they were first reached."""
+        timeline = self.world.task_timeline()
+        return [label for t, label in sorted((t, label) for label, t in timeline.items() if t is not None)]
+
+    def outcome(self) -> str:
+        """Why the episode failed; empty when every effect was reached in an allowed order."""
+        failed = self.failed_skill
+        if failed is not None:
+            return f"{failed.label} failed: {failed.reason}"
+        if self.timed_out:
+            return f"no {' or '.join(sorted(TERMINAL_SUBTASKS))} within {self.max_duration_s:g} s"
+        state = self.world.task_state()
+        missing = [label for label, done in state.items() if not done]
+        if missing:
+            return f"effects not reached: {', '.join(missing)}"
+        order = self.effects_order()
+        if not is_allowed(order):
+            return f"effects reached in an order the task does not allow: {' '.join(order)}"
+        return ""
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+
+
+def run_tea_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+                    width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
+                    hooks: Sequence[EpisodeHook] = (), max_duration_s: float = 300.0) -> dict[str, Any]:
+    """One tea rollout under ``policy``; returns its ``per_episode`` record.
+
+    ``seed_seq`` gives the placement, the world's and the observer's randomness (three streams).
+    """
+    layout_seq, world_seq, observer_seq = seed_seq.spawn(3)
+    spec = policy.windows
+    session = TeaSession(np.random.default_rng(layout_seq), np.random.default_rng(world_seq), spec.window_frames,
+                         spec.stride_frames, width, height, preset, render, max_duration_s)
+    trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
+    world = session.world
+    errors = [[r.tracking_error_mean_m, r.tracking_error_max_m] for r in session.results if r.end_s > r.start_s]
+    return episode_record(index, seed_seq, failure, trace, world.t, {
+        "actions": [r.label for r in session.results],
+        "failure": failure or None,
+        "effects_order": session.effects_order(),
+        "task_state": world.task_state(),
+        "effect_times_s": {k: None if v is None else round(v, 6) for k, v in world.task_timeline().items()},
+        "action_times_s": [[r.label, round(r.start_s, 6), round(r.end_s, 6)] for r in session.results],
+        "object_poses": session.initial_object_poses,
+        "tracking_error_m": {"mean": float(np.mean([e[0] for e in errors])) if errors else None,
+                             "max": float(np.max([e[1] for e in errors])) if errors else None},
+    })
+
+
+class TeaRecorder(RolloutRecorder):
+    """A tea rollout: adds the sub-task lane, the effects and the grippers' poses at every frame."""
+
+    def frame(self, t: float, image: np.ndarray | None) -> None:
+        super().frame(t, image)
+        for arm, poses in self.session.world.gripper_poses().items():
+            for kind in ("target", "actual"):
+                self.recorder.pose_matrix(t, f"world/{arm}_gripper/{kind}", poses[kind])
+
+    def finish(self, session: TeaSession) -> None:
+        self.lane("timeline/robot", [(r.label if r.success else f"{r.label} (failed)", r.start_s, r.end_s)
+                                     for r in session.results])
+        for label, t in session.world.task_timeline().items():
+            if t is not None:
+                self.recorder.state(t, f"timeline/effects/{label}", "reached")
+
+
+class TeaMakingEnv(PerceptionEnv):
+    """Tea making from a random placement of the objects; an action starts a sub-task's skill.
+
+    ``info["task_state"]`` is the simulator's task state; a failed skill ends the episode.
+    """
+
+    actions = (WAIT,) + SUBTASKS
+    max_duration_s = 300.0
+
+    def __init__(self, render_mode: str | None = None, width: int = 64, height: int = 64,
+                 window_frames: int = 20, stride_frames: int = 7, preset: str = "fast"):
+        self.preset = preset
+        super().__init__(render_mode, width, height, PERCEPTION_FPS, window_frames, stride_frames, None)
+
+    def _new_session(self, seed_seq: np.random.SeedSequence, options: dict[str, Any]) -> TeaSession:
+        layout, world = (np.random.default_rng(s) for s in seed_seq.spawn(2))
+        return TeaSession(layout, world, self.window_frames, self.stride_frames, self.width, self.height,
+                          self.preset, True, self.max_duration_s)
+
+    def _stopped(self) -> bool:
+        return self.session.failed_skill is not None
+
+    def _success(self) -> bool:
+        return not self.session.outcome()
+
+    def _info(self, success: bool, ignored: bool = False) -> dict[str, Any]:
+        return {**super()._info(success, ignored), "task_state": self.session.world.task_state(),
+                "actions": [r.label for r in self.session.results]}
+
+
+class TeaRuntime(TaskRuntime):
+    """Tea making in the closed loop: random placements, the demonstrations' skills."""
+
+    name = "tea"
+    perception_fps = PERCEPTION_FPS
+    rollout_size = (64, 64)
+    rollout_help = "tea making from random object placements"
+    rollout_description = ("Tea rollouts from randomised placements; a rollout succeeds when every sub-task's "
+                           "effect is reached in an order the task allows.")
+    # A step is a window of 7 frames: 450 windows cover the tea's 300 s.
+    env_id = "TeaMaking-v0"
+    env_entry_point = "execution.tasks.tea:TeaMakingEnv"
+    env_max_episode_steps = 450
+
+    def add_generate_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--order", choices=("canonical", "varied"), default="canonical",
+                            help="canonical: the canonical sub-task order; varied: any order the task allows")
+        parser.add_argument("--demonstrators", type=int, default=4, help="number of demonstrators (default 4)")
+        parser.add_argument("--subtasks", type=int, default=len(SUBTASKS),
+                            help="perform only the first N sub-tasks of each order, for quick looks (default 7: all)")
+        parser.add_argument("--depth", action="store_true", help="also write depth.npz (millimetres, uint16)")
+        parser.add_argument("--rerun", type=Path, metavar="PATH.rrd",
+                            help="log the demonstrations (frames, sub-task timeline, gripper poses) to a .rrd file")
+
+    def generate_options(self, args: argparse.Namespace) -> dict[str, Any]:
+        from formats.errors import UserError
+
+        if args.rerun is not None and args.rerun.suffix != ".rrd":
+            raise UserError(f"--rerun must name a .rrd file, got {args.rerun}")
+        return {"order": args.order, "demonstrators": args.demonstrators, "depth": args.depth,
+                "rerun_path": args.rerun, "subtasks": args.subtasks}
+
+    def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+                    width: int, height: int, preset: str, render: bool,
+                    hooks: Sequence[EpisodeHook] = ()) -> dict[str, Any]:
+        return run_tea_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks)
+
+    def recorder(self, path: Path, recording_id: str, index: int) -> TeaRecorder:
+        return TeaRecorder(path, recording_id, index, CAMERA)
+
+    def extra_views(self, root: str) -> list[Any]:
+        import rerun.blueprint as rrb
+
+        return [rrb.Spatial3DView(origin=f"{root}/world", name="gripper target vs actual")]
+
+    def demo(self, out: Path, seed: int, workers: int, rollouts: int,
+             report: Callable[[str], None]) -> dict[str, Any]:
+        from execution.rollout import rollout
+        from learning.train import train_model
+        from sim.tasks.tea.dataset import generate_tea
+
+        demonstrations = 3
+        report(f"tea: generating {demonstrations} demonstrations (about 2 simulated minutes each)")
+        generate_tea(out / "data" / "tea", demonstrations, seed=seed, workers=workers, width=96, height=96,
+                     order="varied")
+        model = train_model("tea", out / "data" / "tea", out / "models" / "tea", report=report)
+        info = rollout("tea", model, max(1, rollouts // 2), out / "rollouts" / "tea", seed=seed, workers=workers,
+                       rerun_path=out / "tea_rollout.rrd", video=True, width=96, height=96, report=report)
+        return {"rollout_pc_success": info["aggregated"]["pc_success"],
+                "recording": str(out / "tea_rollout.rrd"), "videos": str(out / "rollouts" / "tea" / "videos")}
+
+
+TASK = TeaRuntime()

@@ -1,0 +1,24 @@
+"""The input of every observer: what a robot's camera and microphone recorded, and when.
+
+There is no field for the simulator's ground truth: a learned observer cannot read it. (The
+oracle observer gets the truth through an argument of its own; see ``execution.observers``.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PerceptionWindow:
+    """The recent perception: ``frames[i]`` was filmed at ``frame_times[i]``; the window spans
+    ``[start_s, end_s)``, one frame period past its last frame."""
+
+    start_s: float
+    end_s: float
+    frame_times: np.ndarray  # (N,) seconds
+    frames: np.ndarray  # (N, H, W, 3) uint8, or (0, 0, 0, 3) when the loop does not render
+    audio: np.ndarray | None = None  # mono float32 samples over [start_s, end_s) (the greeting's microphone)
+    audio_rate: int | None = None

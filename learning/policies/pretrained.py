@@ -1,0 +1,159 @@
+"""The contract of a high-level policy: what the closed loop, evaluation and the recorders call.
+
+A policy watches a stream of observation windows and picks the next robot action (a label of its
+task) or nothing; the executor tells it when its action ended. Saved in a model folder whose
+``config.json`` names its ``type``, it is loaded back with :func:`learning.policies.factory.make_policy`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+from learning.dataset import Dataset, Episode
+from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
+from learning.perception.window import PerceptionWindow
+
+ACTION_ENDS = ("observed", "reported")
+
+
+@dataclass(frozen=True)
+class ObservationWindow:
+    """One window as a policy receives it: the observer's class of it (ROBOT, HUMAN or NULL) over
+    ``[start_s, end_s]`` and, where the loop has it, the perception itself (frames and sound)."""
+
+    start_s: float
+    end_s: float
+    observation: str
+    perception: PerceptionWindow | None = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.observation not in OBSERVATION_CLASSES:
+            raise ValueError(f"observation must be one of {', '.join(OBSERVATION_CLASSES)}, got {self.observation!r}")
+        if not self.start_s <= self.end_s:
+            raise ValueError(f"window start {self.start_s} is after its end {self.end_s}")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """An event the policy took: a robot action it starts, or a person's event it detected.
+
+    ``posterior`` is the policy's confidence in it (the ITBN's posterior probability)."""
+
+    time_s: float
+    event: str
+    kind: str  # "action" or "detection"
+    posterior: float
+
+
+@dataclass
+class PolicySnapshot:
+    """What a policy shows the recorders before it takes a window.
+
+    ``candidates`` scores each robot action were it taken now (0: ruled out); ``scalars`` are
+    named figures worth a plot (the ITBN-RM's ``wait_left_s``); ``text`` describes the state in
+    markdown."""
+
+    t: float
+    candidates: dict[str, float]
+    scalars: dict[str, float]
+    text: str
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """What a policy learns from: the dataset, its training episodes, and how they were chosen
+    (``info``: the split's groups and counts, saved with the model)."""
+
+    dataset: Dataset
+    train: tuple[Episode, ...]
+    info: dict[str, Any]
+
+
+class Policy(ABC):
+    """A high-level policy over observation windows (see the module docstring).
+
+    ``action_end`` says how the policy learns that its own action ended: ``"observed"`` (from
+    its windows) or ``"reported"`` (the executor calls :meth:`action_finished`; a policy that
+    observes its ends ignores those calls).
+    """
+
+    type: ClassVar[str]  # the ``type`` field of config.json that selects this class
+
+    def __init__(self, action_end: str = "observed"):
+        if action_end not in ACTION_ENDS:
+            raise ValueError(f"action_end must be one of {', '.join(ACTION_ENDS)}, got {action_end!r}")
+        self.action_end = action_end
+        self.decisions: list[Decision] = []
+
+    # -- what it was trained for ---------------------------------------------------------------
+    @property
+    @abstractmethod
+    def task(self) -> str:
+        """The task it was trained on (the dataset's ``task``)."""
+
+    @property
+    @abstractmethod
+    def windows(self) -> WindowSpec:
+        """How its observation windows are cut from the camera stream."""
+
+    @property
+    @abstractmethod
+    def fps(self) -> float:
+        """The frame rate of the demonstrations it learned from."""
+
+    @property
+    @abstractmethod
+    def training(self) -> dict[str, Any]:
+        """How it was trained: the dataset, the split's groups (``test_groups``), the counts."""
+
+    @abstractmethod
+    def demonstrated_repeats(self, label: str) -> int:
+        """The most times the demonstrations performed ``label`` in one episode."""
+
+    # -- running ---------------------------------------------------------------------------------
+    @abstractmethod
+    def reset(self) -> None:
+        """Start a new episode."""
+
+    @abstractmethod
+    def step(self, window: ObservationWindow) -> str | None:
+        """Take one observation window; returns the robot action to start now, or None."""
+
+    @abstractmethod
+    def action_finished(self, end_s: float) -> None:
+        """The executor reports that the robot's last action ended at ``end_s``."""
+
+    @property
+    @abstractmethod
+    def finished(self) -> bool:
+        """Whether the policy considers the episode over."""
+
+    @abstractmethod
+    def snapshot(self, t: float) -> PolicySnapshot:
+        """Its state before it takes a window ending at ``t``, for the recorders."""
+
+    # -- on disk ---------------------------------------------------------------------------------
+    @classmethod
+    @abstractmethod
+    def from_pretrained(cls, model_dir: Path, **kwargs: Any) -> "Policy":
+        """Load the policy saved in ``model_dir``; ``kwargs`` are run-time options (``action_end``)."""
+
+    @classmethod
+    @abstractmethod
+    def train(cls, data: TrainingData, out_dir: Path, config: Any | None = None,
+              report: Callable[[str], None] | None = None) -> Path:
+        """Learn the policy from ``data.train`` and save it in ``out_dir`` (with ``config.json``)."""
+
+    @classmethod
+    @abstractmethod
+    def default_config(cls) -> Any:
+        """The policy's configuration with the paper's defaults."""
+
+    @classmethod
+    @abstractmethod
+    def load_config(cls, path: Path) -> Any:
+        """A configuration file of this policy (the fields of its dataclass)."""
