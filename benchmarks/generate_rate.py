@@ -19,8 +19,8 @@ import mujoco
 
 from sim.rendering import SceneRenderer
 from sim.scenes import load_scene, scene_info
-
-DEFAULT_FPS = {"greeting": 15, "tea": 10}
+from execution.tasks import runtimes
+from sim.tasks import get_task, tasks
 
 
 def raw_frame_rate(scene_name: str, fps: int, width: int, height: int, seconds: float = 3.0) -> float:
@@ -42,16 +42,10 @@ def raw_frame_rate(scene_name: str, fps: int, width: int, height: int, seconds: 
 def generation_rate(task: str, episodes: int, fps: int, width: int, height: int, workers: int):
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        if task == "greeting":
-            from sim.tasks.greeting.dataset import generate_greeting
-
-            metas = generate_greeting(out, episodes, participants=min(episodes, 6), fps=fps, width=width,
-                                      height=height, workers=workers, progress=False)
-        else:
-            from sim.tasks.tea.dataset import generate_tea
-
-            metas = generate_tea(out, episodes, fps=fps, width=width, height=height, workers=workers,
-                                 progress=False)
+        runtime = runtimes().get(task)
+        options = runtime.default_generate_options(episodes) if runtime is not None else {}
+        metas = get_task(task).generate(out, episodes, fps=fps, width=width, height=height, workers=workers,
+                                        progress=False, **options)
         elapsed = time.perf_counter() - start
     frames = sum(m["frames"] for m in metas)
     simulated = sum(m["duration_s"] for m in metas)
@@ -60,16 +54,17 @@ def generation_rate(task: str, episodes: int, fps: int, width: int, height: int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("task", choices=("greeting", "tea"))
+    parser.add_argument("task", choices=sorted(tasks()))
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--fps", type=int, default=None)
     parser.add_argument("--width", type=int, default=None)
     parser.add_argument("--height", type=int, default=None)
     parser.add_argument("--workers", type=int, default=1)
     args = parser.parse_args()
-    fps = args.fps or DEFAULT_FPS[args.task]
-    width = args.width or (640 if args.task == "greeting" else 224)
-    height = args.height or (480 if args.task == "greeting" else 224)
+    task = get_task(args.task)
+    fps = args.fps or task.fps
+    width = args.width or task.size[0]
+    height = args.height or task.size[1]
     per_minute, frames_per_s, realtime = generation_rate(args.task, args.episodes, fps, width, height, args.workers)
     raw = raw_frame_rate(args.task, fps, width, height)
     print(f"{args.task}: {args.episodes} episodes at {width}x{height}, {fps} fps, {args.workers} worker(s)")

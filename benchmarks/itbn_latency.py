@@ -58,7 +58,7 @@ def decision_latencies(model: ItbnReasoningModel, episodes, backend: str,
     for _ in range(passes):
         times.clear()
         for episode in episodes:
-            replay_session(policy, episode, make_observer("oracle", {}, np.random.default_rng(0)))
+            replay_session(policy, policy.fps, episode, make_observer("oracle", {}, np.random.default_rng(0)))
         passes_times.append(np.asarray(times))
     return passes_times, counter.queries
 
@@ -92,7 +92,7 @@ def main() -> int:
             data = write_greeting_dataset(Path(tmp) / "data")
         model_dir = train_model("greeting", data, Path(tmp) / "model")
         model = ItbnReasoningModel.load(model_dir)
-        episodes = select_episodes(model, load_dataset(data, "greeting").episodes, "test", data)[: args.sessions]
+        episodes = select_episodes(model.training, load_dataset(data, "greeting").episodes, "test", data)[: args.sessions]
 
         rows, cold = {}, {}
         for backend in ("pgmpy", "fast"):

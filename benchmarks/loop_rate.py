@@ -20,13 +20,12 @@ from pathlib import Path
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
-from execution.rollout import DEFAULT_SIZE, rollout
-from learning.errors import ModelError
-from learning.policies.modeling_itbn import ItbnReasoningModel
+from execution.rollout import rollout
+from execution.tasks import get_runtime, runtimes
+from formats.errors import ModelError
+from learning.policies.factory import make_policy
 from sim.rendering import SceneRenderer
 from sim.scenes import load_scene, scene_info
-
-FPS = {"greeting": 15, "tea": 10}
 
 
 def raw_realtime_factor(task: str, width: int, height: int, render: bool, seconds: float = 3.0) -> float:
@@ -34,7 +33,8 @@ def raw_realtime_factor(task: str, width: int, height: int, render: bool, second
     scene = load_scene(task)
     model, data = scene.model, scene.data
     data.ctrl[:] = model.key("home").ctrl
-    steps = int(round(1.0 / (FPS[task] * model.opt.timestep)))
+    fps = get_runtime(task).perception_fps
+    steps = int(round(1.0 / (fps * model.opt.timestep)))
     camera = scene_info(task).default_camera
     renderer = SceneRenderer(model, width, height, "fast") if render else None
     try:
@@ -45,7 +45,7 @@ def raw_realtime_factor(task: str, width: int, height: int, render: bool, second
             if renderer is not None:
                 renderer.rgb(data, camera)
             frames += 1
-        return frames / FPS[task] / (time.perf_counter() - start)
+        return frames / fps / (time.perf_counter() - start)
     finally:
         if renderer is not None:
             renderer.close()
@@ -65,7 +65,7 @@ def loop_realtime_factor(task: str, model_dir: Path, episodes: int, width: int, 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("task", choices=("greeting", "tea"))
+    parser.add_argument("task", choices=sorted(runtimes()))
     parser.add_argument("--model", type=Path, required=True, help="a model trained for the task")
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--width", type=int, default=None)
@@ -74,15 +74,16 @@ def main() -> None:
     parser.add_argument("--no-render", dest="render", action="store_false")
     args = parser.parse_args()
     try:
-        ItbnReasoningModel.load(args.model)  # a bad --model fails here, in one line, before any timing
+        make_policy(args.model)  # a bad --model fails here, in one line, before any timing
     except ModelError as error:
         raise SystemExit(f"loop_rate: {error}") from None
-    width = args.width or DEFAULT_SIZE[args.task][0]
-    height = args.height or DEFAULT_SIZE[args.task][1]
+    runtime = get_runtime(args.task)
+    width = args.width or runtime.rollout_size[0]
+    height = args.height or runtime.rollout_size[1]
     raw = raw_realtime_factor(args.task, width, height, args.render)
     loop, pc_success = loop_realtime_factor(args.task, args.model, args.episodes, width, height, args.render,
                                             args.workers)
-    look = f"{width}x{height} at {FPS[args.task]} fps" if args.render else "no rendering"
+    look = f"{width}x{height} at {runtime.perception_fps} fps" if args.render else "no rendering"
     print(f"{args.task} ({look}, {args.episodes} episodes, {args.workers} worker(s), pc_success {pc_success:.0f}):")
     print(f"  closed loop:           {loop:6.2f} simulated s per wall s (all workers together)")
     raw_name = "raw physics + render:" if args.render else "raw physics:"

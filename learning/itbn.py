@@ -16,21 +16,29 @@ relation node of (x, y) its parents {x, y}. Relation variables exist for every c
 every graph (without the edge they are modelled on their own), so the score is the BIC of one fixed
 set of variables. An edge ``x -> y`` is a candidate only where the demonstrations show a relation
 between x and y with x starting first, and y directly after x in at least one demonstration;
-pgmpy's search keeps the graph acyclic.
+pgmpy's search keeps the graph acyclic, and breaks ties in a fixed order, so the structure does not
+depend on string hashing (``PYTHONHASHSEED``).
 
-Parameters: maximum likelihood, or a BDeu prior for small data; relation nodes keep their
-definition (``none`` exactly when an endpoint event is absent) whatever the estimator.
+The search scores the demonstrations together with as many **null sessions** (no event occurs,
+every relation node ``none``) as there are demonstrations, as TR-LfD's code did. Without them a task
+whose events all occur in every demonstration (tea) has constant event columns, nothing for BIC to
+explain, and no edges; see ``Itbn.learn``.
+
+Parameters: maximum likelihood, or a BDeu prior for small data, from the demonstrations alone (not
+the null sessions); relation nodes keep their definition (``none`` exactly when an endpoint event
+is absent) whatever the estimator.
 """
 
 from __future__ import annotations
 
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from pgmpy.causal_discovery import ExpertKnowledge, HillClimbSearch
 from pgmpy.factors.discrete import TabularCPD
 from pgmpy.models import DiscreteBayesianNetwork
 from pgmpy.structure_score import BIC
@@ -44,6 +52,9 @@ YES, NO = "Y", "N"
 EVENT_STATES: tuple[str, str] = (NO, YES)
 NONE = "none"
 ACTOR_CLASS = {"robot": "ROBOT", "human": "HUMAN"}
+# The structure search compares score changes to this many decimals, so that floating-point noise
+# never decides between equally good moves (see _OrderedHillClimbSearch).
+SCORE_DECIMALS = 9
 
 
 def relation_node(x: str, y: str) -> str:
@@ -199,11 +210,27 @@ def episode_table(episodes: Sequence[Episode], stats: TemporalStatistics, pairs:
     return table, state_names
 
 
+def with_null_sessions(table: pd.DataFrame, events: Sequence[str], count: int) -> pd.DataFrame:
+    """``table`` with ``count`` null sessions appended: rows in which no event occurs (every event
+    ``N``, every relation node ``none``), the contrast structure learning needs (see ``Itbn.learn``)."""
+    null = {column: (NO if column in events else NONE) for column in table.columns}
+    padding = pd.DataFrame([null] * count, columns=table.columns)
+    for column in table.columns:
+        padding[column] = pd.Categorical(padding[column], categories=table[column].cat.categories)
+    return pd.concat([table, padding], ignore_index=True)
+
+
 class ItbnBic(BIC):
     """BIC of an ITBN, decomposed over event nodes: each edge x -> y also scores R(x,y) | x, y."""
 
     def __init__(self, data: pd.DataFrame, state_names: dict[str, Sequence[str]]):
         super().__init__(data, state_names={k: list(v) for k, v in state_names.items()})
+
+    def local_score(self, variable: str, parents: tuple[str, ...]) -> float:
+        """The cached local score of ``variable`` given ``parents``, whatever their order."""
+        # One parent set, one number: pgmpy passes parents in the order edges were added, and a
+        # different order sums the same counts in another order.
+        return super().local_score(variable, tuple(sorted(parents)))
 
     def _local_score(self, variable: str, parents: tuple[str, ...]) -> float:
         score = super()._local_score(variable, tuple(parents))
@@ -226,17 +253,42 @@ class ItbnBic(BIC):
         return float(score)
 
 
+class _OrderedHillClimbSearch(HillClimbSearch):
+    """pgmpy's hill climbing with ties between equally good moves broken in a fixed order.
+
+    pgmpy draws its candidate additions from a set of name pairs and keeps the first best move it
+    meets, so which of two equally good moves wins (``x -> y`` or ``y -> x`` for events that start
+    together, say) followed the string hash, i.e. ``PYTHONHASHSEED``. Here every iteration's moves
+    are listed in one order (additions, removals, flips, as pgmpy does; each kind by the events'
+    order) with their score changes rounded to ``SCORE_DECIMALS``, and the first best move wins.
+    """
+
+    def __init__(self, order: Sequence[str], **kwargs: Any):
+        super().__init__(**kwargs)
+        self.order = tuple(order)
+
+    def _legal_operations_dag(self, *args: Any, **kwargs: Any) -> Iterator[tuple[tuple[str, tuple[str, str]], float]]:
+        rank = {e: i for i, e in enumerate(self.order)}
+        kinds = {"+": 0, "-": 1, "flip": 2}
+        moves = [(operation, round(float(delta), SCORE_DECIMALS))
+                 for operation, delta in super()._legal_operations_dag(*args, **kwargs)]
+        moves.sort(key=lambda move: (kinds[move[0][0]], rank[move[0][1][0]], rank[move[0][1][1]]))
+        return iter(moves)
+
+
 def learn_structure(table: pd.DataFrame, state_names: dict[str, Sequence[str]], events: Sequence[str],
                     candidates: Sequence[tuple[str, str]]) -> list[tuple[str, str]]:
-    """Hill climbing (pgmpy) over the event nodes with ``ItbnBic``, edges limited to ``candidates``."""
-    from pgmpy.causal_discovery import ExpertKnowledge, HillClimbSearch
+    """Hill climbing (pgmpy) over the event nodes with ``ItbnBic``, edges limited to ``candidates``.
 
+    The result depends only on the table and the order of ``events`` (ties go to the move whose
+    events come first), never on string hashing.
+    """
     if not candidates:
         return []
     score = ItbnBic(table, state_names)
     knowledge = ExpertKnowledge(search_space=list(candidates))
-    search = HillClimbSearch(scoring_method=score, expert_knowledge=knowledge, return_type="dag",
-                             show_progress=False)
+    search = _OrderedHillClimbSearch(events, scoring_method=score, expert_knowledge=knowledge, return_type="dag",
+                                     show_progress=False)
     search.fit(table[list(events)])
     order = {e: i for i, e in enumerate(events)}
     return sorted(((str(x), str(y)) for x, y in search.causal_graph_.edges()), key=lambda e: (order[e[0]], order[e[1]]))
@@ -324,14 +376,32 @@ class Itbn:
     @classmethod
     def learn(cls, episodes: Sequence[Episode], actors: dict[str, str], labels: Sequence[str],
               config: ItbnConfig) -> "Itbn":
-        """Learn the structure (BIC hill climbing) and the parameters from labelled episodes."""
+        """Learn the structure (BIC hill climbing) and the parameters from labelled episodes.
+
+        ``bic`` is the score the search maximised: the learned structure's ``ItbnBic`` over the
+        demonstrations and their null sessions.
+        """
         if not episodes:
             raise ValueError("cannot learn an ITBN from no episodes")
         stats = TemporalStatistics.from_episodes(episodes, actors, labels, config.eps)
         candidates = stats.candidate_edges()
         table, state_names = episode_table(episodes, stats, candidates, config.eps)
-        edges = learn_structure(table, state_names, stats.events, candidates)
-        bic = ItbnBic(table, state_names).total(stats.events, edges, candidates)
+        # Structure from the demonstrations and as many null sessions: an event that occurs in
+        # every demonstration is a constant column, and BIC sees no dependence on a constant (the
+        # tea's seven sub-tasks gave no edges at all). Against sessions in which nothing happens,
+        # an edge x -> y pays for itself where y's presence and the relation node R(x,y) follow x,
+        # i.e. where x is y's temporal reference; the candidates (above) already limit edges to
+        # pairs that the demonstrations order. As many null sessions as demonstrations keeps that
+        # contrast growing with the data, as the evidence of real absences would.
+        search_table = with_null_sessions(table, stats.events, len(table))
+        edges = learn_structure(search_table, state_names, stats.events, candidates)
+        bic = ItbnBic(search_table, state_names).total(stats.events, edges, candidates)
+        # Parameters from the demonstrations alone: the null sessions are a device for the
+        # search, not sessions that happened. Fitted on them (as TR-LfD's code did), every event
+        # without parents would get half its demonstrated probability (the start node 0.5, not
+        # 1), and a demonstrated P(y | x absent) would be diluted by sessions that never were,
+        # while the policy thresholds and reports these posteriors. Relation tables would be
+        # alike either way: they come from the sessions with both events, never null ones.
         network = fit_network(table, state_names, stats, edges, config)
         return cls(stats, edges, network, bic)
 

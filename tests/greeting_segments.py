@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from formats.dataset import DatasetHeader
+
 LABELS = ["sd", "prompt", "reward", "abort", "response"]
 ACTORS = {"sd": "robot", "prompt": "robot", "reward": "robot", "abort": "robot", "response": "human"}
 FPS = 15
@@ -63,8 +65,8 @@ def write_greeting_dataset(root: Path, participants: int = 6, sessions: int = 18
                     "prompts": sum(seg["label"] == "prompt" for seg in segments)}
             (folder / "meta.json").write_text(json.dumps(meta))
             index += 1
-    header = {"format": "tlfd-dataset", "version": 1, "task": "greeting", "labels": LABELS, "actors": ACTORS,
-              "fps": FPS, "width": 640, "height": 480, "cameras": ["head_camera"], "render_preset": "fast",
-              "seed": seed, "episodes": index, "generator": "tests.greeting_segments"}
-    (root / "dataset.json").write_text(json.dumps(header))
+    header = DatasetHeader(task="greeting", labels=tuple(LABELS), actors=ACTORS, fps=FPS, width=640, height=480,
+                           cameras=("head_camera",), render_preset="fast", seed=seed, episodes=index,
+                           group_by="participant", extra={"generator": "tests.greeting_segments"})
+    (root / "dataset.json").write_text(json.dumps(header.to_json()))
     return root

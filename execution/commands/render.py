@@ -35,10 +35,11 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from formats.errors import UserError
     from sim.stills import render_still
 
     if args.out.suffix.lower() != ".png":
-        raise ValueError(f"--out must name a .png file, got {args.out}")
+        raise UserError(f"--out must name a .png file, got {args.out}")
     path = render_still(args.scene, args.out, camera=args.camera, width=args.width,
                         height=args.height, seed=args.seed, preset=args.preset)
     print(path)

@@ -24,6 +24,11 @@ def register_runtime(runtime: TaskRuntime) -> TaskRuntime:
     return runtime
 
 
+def unregister_runtime(name: str) -> None:
+    """Remove a runtime registered with :func:`register_runtime` (a test's, when the test ends)."""
+    _REGISTRY.pop(name, None)
+
+
 def runtimes() -> dict[str, TaskRuntime]:
     """Every task's runtime by name: the modules of ``execution.tasks``, then the ones registered."""
     global _DISCOVERED

@@ -43,6 +43,11 @@ class TaskRuntime(ABC):
         """Keyword arguments of the task's generator from its own options."""
         return {}
 
+    def default_generate_options(self, episodes: int) -> dict[str, Any]:
+        """The task's own generator options for ``episodes`` demonstrations when a user gives none
+        (benchmarks, quick runs)."""
+        return {}
+
     def generate_summary(self, out: Path, metas: list[dict[str, Any]]) -> tuple[str, int]:
         """The line ``tlfd generate`` prints and its exit status (non-zero when demonstrations failed)."""
         return generate_summary(out, metas)

@@ -312,6 +312,9 @@ class GreetingRuntime(TaskRuntime):
         return {"participants": args.participants, "max_prompts": args.max_prompts,
                 "compliant_share": args.compliant_share}
 
+    def default_generate_options(self, episodes: int) -> dict[str, Any]:
+        return {"participants": min(episodes, 6)}
+
     def generate_summary(self, out: Path, metas: list[dict[str, Any]]) -> tuple[str, int]:
         aborted = sum(m["actions"][-1] == "abort" for m in metas)
         return f"{out}: {len(metas)} sessions ({len(metas) - aborted} rewarded, {aborted} aborted)", 0

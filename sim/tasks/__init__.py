@@ -63,6 +63,11 @@ def register_task(task: TaskDefinition) -> TaskDefinition:
     return task
 
 
+def unregister_task(name: str) -> None:
+    """Remove a task registered with :func:`register_task` (a test's, when the test ends)."""
+    _REGISTRY.pop(name, None)
+
+
 def tasks() -> dict[str, TaskDefinition]:
     """Every registered task by name: the packages of ``sim.tasks``, then the ones registered."""
     global _DISCOVERED

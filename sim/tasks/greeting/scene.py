@@ -1,8 +1,10 @@
 """The greeting scene: a NAO-like robot on a low table greets a child seated in front of it.
 
-``sim/assets/nao.xml`` is the robot, ``sim/assets/participant.xml`` the child on a chair; this
-module composes them with a room (floor, walls, lights, the robot's table) into one
-:class:`mujoco.MjSpec`. The robot's names are kept as NAO spells them (``HeadYaw``,
+``sim/assets/greeting/scene.xml`` is the room (floor, walls, the robot's table, lights, the side
+camera) and includes the robot, ``sim/assets/nao/nao.xml``; ``sim/assets/participant/participant.xml``
+is the child on a chair. This module loads the scene, applies the layout to its named elements
+and attaches the participant, recoloured and scaled, at the frame ``participant_seat``
+(:func:`build_greeting_spec`). The robot's names are kept as NAO spells them (``HeadYaw``,
 ``LShoulderPitch``, camera ``head_camera``); the participant's get the prefix ``participant_``.
 
 Every random choice is made in :func:`sample_layout`, from the one ``numpy.random.Generator``
@@ -21,12 +23,15 @@ import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets"
-NAO_XML = ASSETS / "nao.xml"
-PARTICIPANT_XML = ASSETS / "participant.xml"
+NAO_XML = ASSETS / "nao" / "nao.xml"
+PARTICIPANT_XML = ASSETS / "participant" / "participant.xml"
+SCENE_XML = ASSETS / "greeting" / "scene.xml"
 
 HEAD_CAMERA = "head_camera"
 SIDE_CAMERA = "side"
 CAMERAS = (HEAD_CAMERA, SIDE_CAMERA)
+CEILING_LIGHT = "ceiling_light"
+PARTICIPANT_SEAT_FRAME = "participant_seat"
 
 PARTICIPANT_PREFIX = "participant_"
 ROBOT_BASE_BODY = "torso"
@@ -63,9 +68,10 @@ WAVE_POSE: dict[str, float] = {
     PARTICIPANT_PREFIX + "right_wrist": 0.0,
 }
 
+# Dimensions of the MJCF, for code that reasons about the room (tests check they match the files).
 NOMINAL_HEIGHT_M = 1.25  # the height participant.xml is drawn at
 TABLE_HEIGHT_M = 0.36  # puts NAO's top camera (0.52 m above its soles) level with a seated child's eyes
-ROBOT_SOLE_GAP_M = 0.001  # nao.xml's soles float this far above their support
+ROBOT_SOLE_GAP_M = 0.001  # nao.xml's soles float at least this far above the table top (2.1 mm at home)
 ROOM_HALF_SIZE_M = 3.0
 BACK_WALL_X_M = 2.1  # the wall behind the participant, in the head camera's view
 
@@ -151,7 +157,7 @@ def sample_layout(rng: np.random.Generator) -> GreetingLayout:
 
 
 def load_nao_spec() -> mujoco.MjSpec:
-    """The robot alone, standing with its soles at z = 0.001."""
+    """The robot alone, where nao.xml stands it: soles 2 mm above the greeting scene's table top."""
     return mujoco.MjSpec.from_file(str(NAO_XML))
 
 
@@ -194,87 +200,19 @@ def apply_appearance(spec: mujoco.MjSpec, appearance: ParticipantAppearance) -> 
         element.pos = element.pos * scale
 
 
-def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The quaternion of a camera at ``eye`` looking at ``target`` with the world's z up."""
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([right, up, -forward]).flatten())
-    return quat
-
-
-def _add_room(spec: mujoco.MjSpec, layout: GreetingLayout) -> None:
-    """Floor, two walls, the robot's table, lights, the side camera and the offscreen buffer."""
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 960
-    spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
-    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
-    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
-    spec.visual.quality.shadowsize = 8192
-    spec.stat.center = [0.5, 0.0, 0.7]
-    spec.stat.extent = 1.5
-
-    spec.add_texture(
-        name="floor_tiles", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.55, 0.47, 0.38], rgb2=[0.5, 0.42, 0.34], width=512, height=512,
-        mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.42, 0.35, 0.28],
-    )
-    spec.add_texture(
-        name="wall_paint", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
-        rgb1=[0.82, 0.85, 0.8], rgb2=[0.82, 0.85, 0.8], width=256, height=256,
-        mark=mujoco.mjtMark.mjMARK_RANDOM, markrgb=[0.75, 0.78, 0.73], random=0.05,
-    )
-    floor = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.05)
-    floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_tiles"
-    wall = spec.add_material(name="wall", texrepeat=[4, 4])
-    wall.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "wall_paint"
-    spec.add_material(name="table", rgba=[0.92, 0.9, 0.86, 1.0], specular=0.3)
-    spec.add_material(name="table_leg", rgba=[0.35, 0.35, 0.38, 1.0])
-
-    world = spec.worldbody
-    half = ROOM_HALF_SIZE_M
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[half, half, 0.05], material="floor")
-    world.add_geom(
-        name="back_wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, half, 1.3],
-        pos=[BACK_WALL_X_M + 0.05, 0.0, 1.3], material="wall",
-    )
-    world.add_geom(
-        name="side_wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, 0.05, 1.3],
-        pos=[0.0, -1.8, 1.3], material="wall",
-    )
-    world.add_geom(
-        name="front_wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, half, 1.3],
-        pos=[-1.6, 0.0, 1.3], material="wall",
-    )
-    top = TABLE_HEIGHT_M
-    world.add_geom(
-        name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.22, 0.3, 0.015],
-        pos=[0.02, 0.0, top - 0.015], material="table",
-    )
-    for x in (-0.17, 0.21):
-        for y in (-0.27, 0.27):
-            world.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.02, (top - 0.03) / 2, 0],
-                pos=[x, y, (top - 0.03) / 2], material="table_leg",
-            )
-
+def _apply_layout(spec: mujoco.MjSpec, layout: GreetingLayout) -> None:
+    """Set the ceiling light and the participant's seat of a spec loaded from scene.xml."""
+    light = spec.light(CEILING_LIGHT)
     dx, dy = layout.light_offset_m
-    diffuse, ambient = layout.light_diffuse, layout.light_ambient
-    world.add_light(
-        name="ceiling_light", type=mujoco.mjtLightType.mjLIGHT_SPOT, pos=[0.5 + dx, 0.6 + dy, 2.5],
-        dir=[0.0, -0.25, -1.0], diffuse=[diffuse] * 3, ambient=[ambient] * 3, specular=[0.2] * 3,
-        cutoff=55, exponent=1, castshadow=True,
-    )
-    world.add_light(
-        name="fill_light", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[-1.0, 1.0, 2.0],
-        dir=[0.6, -0.4, -0.7], diffuse=[0.25] * 3, ambient=[0.0] * 3, specular=[0.0] * 3,
-        castshadow=False,
-    )
-
-    eye, target = np.array([0.55, 1.6, 1.05]), np.array([0.55, 0.0, 0.6])
-    world.add_camera(name=SIDE_CAMERA, pos=eye, quat=_look_at_quat(eye, target), fovy=50)
+    light.pos = np.asarray(light.pos) + [dx, dy, 0.0]
+    light.diffuse = [layout.light_diffuse] * 3
+    light.ambient = [layout.light_ambient] * 3
+    # The chair faces the robot, then turns by the layout's yaw.
+    facing = np.arctan2(-layout.participant_lateral_m, -layout.participant_distance_m)
+    seat = spec.frame(PARTICIPANT_SEAT_FRAME)
+    seat.pos = [layout.participant_distance_m, layout.participant_lateral_m, 0.0]
+    seat.alt.type = mujoco.mjtOrientation.mjORIENTATION_EULER
+    seat.alt.euler = [0.0, 0.0, facing + layout.participant_yaw_rad]
 
 
 def participant_gaze_at_robot(data: mujoco.MjData) -> tuple[float, float]:
@@ -312,24 +250,16 @@ def build_greeting_spec(
     if appearance is not None:
         layout = replace(layout, appearance=appearance)
 
-    spec = load_nao_spec()
-    spec.modelname = "greeting"
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     robot_home = spec.key("home")
     robot_qpos, robot_ctrl = np.array(robot_home.qpos), np.array(robot_home.ctrl)
-    spec.body(ROBOT_BASE_BODY).pos = spec.body(ROBOT_BASE_BODY).pos + [0.0, 0.0, TABLE_HEIGHT_M]
-    _add_room(spec, layout)
+    _apply_layout(spec, layout)
 
     participant = load_participant_spec(layout.appearance)
     participant_home = participant.key("home")
     participant_qpos, participant_ctrl = np.array(participant_home.qpos), np.array(participant_home.ctrl)
     participant.delete(participant_home)
-    # The chair faces the robot, then turns by the layout's yaw.
-    facing = np.arctan2(-layout.participant_lateral_m, -layout.participant_distance_m)
-    frame = spec.worldbody.add_frame(
-        pos=[layout.participant_distance_m, layout.participant_lateral_m, 0.0],
-        euler=[0.0, 0.0, facing + layout.participant_yaw_rad],
-    )
-    spec.attach(participant, prefix=PARTICIPANT_PREFIX, frame=frame)
+    spec.attach(participant, prefix=PARTICIPANT_PREFIX, frame=spec.frame(PARTICIPANT_SEAT_FRAME))
 
     # nao.xml's joints and actuators come first in the compiled model, the participant's after.
     robot_home.qpos = np.concatenate([robot_qpos, participant_qpos])

@@ -1,9 +1,10 @@
-"""The tea-making scene: the YuMi-style robot standing on the tea table, composed with MjSpec.
+"""The tea-making scene: the YuMi-style robot standing on the tea table, as MJCF plus a seeded layout.
 
-The world is described by two model files, ``sim/assets/tea_table.xml`` (table, oven, tea things,
-lights, cameras) and ``sim/assets/yumi.xml`` (the robot). :func:`build_tea_spec` attaches the robot
-at the table's ``robot_mount`` site, adds the scene's ``home`` keyframe and, given a generator,
-randomises the layout in one place (:class:`TeaRandomization` documents the ranges).
+The world is described in ``sim/assets/tea/scene.xml`` (table, oven, tea things, floor, lights,
+cameras), which attaches the robot of ``sim/assets/yumi/yumi.xml`` at the table's ``robot_mount``.
+:func:`build_tea_spec` loads it, makes the robot's home key the scene's :data:`HOME_KEY`, adds the
+grasp welds and, given a generator, randomises the layout in one place (:class:`TeaRandomization`
+documents the ranges).
 
 Robot names carry the prefix :data:`ROBOT_PREFIX` (``yumi/left_joint_1``, ``yumi/left_tool``, ...);
 names from the table file are kept as they are (``cup``, ``oven_knob``, ``demo``, ...).
@@ -23,8 +24,9 @@ import mujoco
 import numpy as np
 
 ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
-ROBOT_XML = ASSETS_DIR / "yumi.xml"
-TABLE_XML = ASSETS_DIR / "tea_table.xml"
+ROBOT_XML = ASSETS_DIR / "yumi" / "yumi.xml"
+SCENE_XML = ASSETS_DIR / "tea" / "scene.xml"
+TABLE_XML = SCENE_XML  # the table's geoms (``table_top``, ...) are the scene file's
 
 ROBOT_PREFIX = "yumi/"
 LEFT_TOOL_SITE = f"{ROBOT_PREFIX}left_tool"
@@ -100,26 +102,14 @@ def build_tea_spec(
     :data:`LEFT_TOOL_SITE` and :data:`RIGHT_TOOL_SITE` and a keyframe :data:`HOME_KEY`: the robot
     at its home pose, every object resting on the table where this layout put it.
     """
-    spec = mujoco.MjSpec.from_file(str(TABLE_XML))
-    robot = mujoco.MjSpec.from_file(str(ROBOT_XML))
-    robot_qpos, robot_ctrl = _robot_home(robot)
-    # The scene's own home key replaces the robot's: an attached spec's keyframes would come
-    # along, padded with the table's qpos0, under a name that clashes with the scene's.
-    robot.delete(robot.key(HOME_KEY))
-    spec.attach(robot, site=spec.site("robot_mount"), prefix=ROBOT_PREFIX)
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    # The attached robot's home key: its joints at home; MuJoCo fills in the free objects'
+    # qpos from where the layout put them when the spec is compiled.
+    spec.key(ROBOT_PREFIX + HOME_KEY).name = HOME_KEY
     _add_grasp_welds(spec)
-
     if rng is not None:
         _randomize(spec, rng, randomization)
-
-    model = spec.compile()
-    qpos = model.qpos0.copy()  # free objects rest where the layout put them
-    for name, value in robot_qpos.items():
-        qpos[model.jnt_qposadr[model.joint(ROBOT_PREFIX + name).id]] = value
-    ctrl = np.zeros(model.nu)
-    for name, value in robot_ctrl.items():
-        ctrl[model.actuator(ROBOT_PREFIX + name).id] = value
-    spec.add_key(name=HOME_KEY, qpos=qpos, ctrl=ctrl)
+    spec.compile()  # fixes the home key on this layout
     return spec
 
 
@@ -152,6 +142,8 @@ def finger_pad_geoms(model: mujoco.MjModel, arm: str) -> list[int]:
 
 
 def _add_grasp_welds(spec: mujoco.MjSpec) -> None:
+    # In code rather than in scene.xml: MuJoCo puts a file's own equalities before those of the
+    # model it attaches, and the welds come after the robot's finger couplings.
     for arm in ARMS:
         for body in GRASPABLE:
             spec.add_equality(name=grasp_weld_name(arm, body), type=mujoco.mjtEq.mjEQ_WELD,
@@ -185,16 +177,6 @@ def held_body(model: mujoco.MjModel, data: mujoco.MjData, arm: str) -> str | Non
         if data.eq_active[model.equality(grasp_weld_name(arm, body)).id]:
             return body
     return None
-
-
-def _robot_home(robot: mujoco.MjSpec) -> tuple[dict[str, float], dict[str, float]]:
-    """The robot's home key, as joint name -> position and actuator name -> ctrl."""
-    model = robot.compile()
-    key = model.key(HOME_KEY)
-    # Every robot joint is a hinge or a slide: one qpos each.
-    qpos = {model.joint(j).name: float(key.qpos[model.jnt_qposadr[j]]) for j in range(model.njnt)}
-    ctrl = {model.actuator(a).name: float(key.ctrl[a]) for a in range(model.nu)}
-    return qpos, ctrl
 
 
 def _randomize(spec: mujoco.MjSpec, rng: np.random.Generator, ranges: TeaRandomization) -> None:

@@ -5,7 +5,8 @@
   link offsets and joint limits. Joints are numbered in chain order, from the torso out:
   left_joint_3 is ABB's axis 7 (the redundant upper-arm roll), left_joint_4..7 are ABB's axes 3..6.
 
-  The base frame is the bottom of the torso, x forward, z up; set it on a table top.
+  The base frame is the bottom of the torso, x forward, z up; set it on a table top (the tea
+  scene, sim/assets/tea/scene.xml, attaches it at its site robot_mount with the prefix "yumi/").
   Each gripper is a parallel two-finger gripper: two slide joints coupled by an equality, one
   position actuator whose ctrl is the opening of one finger in metres (0 closed, 0.035 open,
   so the gap between the pads is twice the ctrl). The sites left_tool and right_tool sit at the

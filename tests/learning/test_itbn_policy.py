@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from greeting_segments import write_greeting_dataset
+from tea_segments import TEA, write_tea_dataset
 
 from learning.policies.configuration_itbn import ItbnConfig
 from learning.dataset import load_dataset
@@ -14,7 +15,6 @@ from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel, Obse
 from learning.train import train_model
 
 ROBOT_WINDOWS = 4  # each robot action shows as ROBOT in the 4 windows after it starts
-TEA = ["turn_on_oven", "add_water", "add_teabag", "add_sugar", "add_milk", "stir", "turn_off_oven"]
 
 
 @pytest.fixture(scope="module")
@@ -150,32 +150,13 @@ def test_the_model_saves_and_loads_as_json(model, tmp_path):
     assert drive(ItbnPolicy(loaded), responds(1)) == drive(ItbnPolicy(model), responds(1))
 
 
-def write_tea_dataset(root: Path, episodes: int = 24, seed: int = 0) -> Path:
-    """Tea demonstrations: the oven, water, then teabag, sugar and milk in any order, stir, oven off."""
-    rng = np.random.default_rng(seed)
-    for i in range(episodes):
-        order = TEA[:2] + list(rng.permutation(TEA[2:5])) + TEA[5:]
-        t, segments = rng.uniform(0.3, 1.0), []
-        for label in order:
-            end = t + rng.uniform(2, 5)
-            segments.append({"label": label, "actor": "robot", "start_s": t, "end_s": end,
-                             "start_frame": int(np.ceil(t * 15)), "end_frame": int(np.ceil(end * 15))})
-            t = end + rng.uniform(0.2, 0.8)
-        folder = root / "episodes" / f"{i:06d}"
-        folder.mkdir(parents=True)
-        (folder / "segments.json").write_text(json.dumps(segments))
-        (folder / "meta.json").write_text(json.dumps({"seed": i, "success": True, "duration_s": t, "frames": 0}))
-    (root / "dataset.json").write_text(json.dumps({
-        "format": "tlfd-dataset", "version": 1, "task": "tea", "labels": TEA, "actors": {x: "robot" for x in TEA},
-        "fps": 15, "episodes": episodes}))
-    return root
-
-
 def test_tea_sub_tasks_follow_the_learned_order(tmp_path):
     model_dir = train_model("tea", write_tea_dataset(tmp_path / "tea"), tmp_path / "model")
     model = ItbnReasoningModel.load(model_dir)
     assert model.training["split_key"] == "episode" and model.training["train_episodes"] == 18
-    assert "style=dashed" in (model_dir / "structure.dot").read_text()  # the order, though no BN edge
+    # Every demonstrated precedence is a network edge (structure learning sees the null sessions).
+    assert "style=dashed" not in (model_dir / "structure.dot").read_text()
+    assert set(model.itbn.edges) >= set(model.itbn.precedence_reduction())
     assert model.start_nodes == ("turn_on_oven",) and model.terminal_nodes == ("turn_off_oven",)
     precedence = set(model.itbn.precedence_reduction())
     assert {("turn_on_oven", "add_water"), ("stir", "turn_off_oven"), ("add_milk", "stir")} <= precedence

@@ -7,8 +7,11 @@
   foot height 0.04519. Standing height is about 0.58 m. The top camera sits at x 0.0587 z 0.0636 in
   the head frame with a 60.9 deg horizontal field of view, i.e. fovy 47.64 deg at 4:3.
 
-  The torso is welded to the world (no free joint): the robot stands but never balances. Its soles
-  are 1 mm above z = 0 so that a support surface placed at z = 0 is never in contact. Every body is
+  The torso is welded to the world (no free joint): the robot stands but never balances. It stands
+  where the greeting scene (sim/assets/greeting/scene.xml, which includes this file) has it: on a
+  table 0.36 m high, its soles 2 mm above the table top (z = 0.362 at home) so that they never
+  touch it. (An included body cannot be moved by the file that includes it, so this file places the
+  robot; without the scene it stands on nothing, which a welded robot does not mind.) Every body is
   gravity compensated, so the position servos hold any pose exactly. As on the real robot, the
   two HipYawPitch joints share one motor: RHipYawPitch follows LHipYawPitch by an equality, which
   leaves 25 actuated degrees of freedom.
@@ -57,7 +60,7 @@
   </asset>
 
   <worldbody>
-    <body name="torso" childclass="nao" pos="0 0 0.334" gravcomp="1">
+    <body name="torso" childclass="nao" pos="0 0 0.694" gravcomp="1">
       <geom class="visual" type="ellipsoid" size="0.055 0.072 0.07" pos="0 0 0.055"/>
       <geom class="grey_visual" type="cylinder" size="0.047 0.02" pos="0 0 -0.01"/>
       <geom class="visual" type="ellipsoid" size="0.05 0.075 0.035" pos="0 0 -0.055"/>

@@ -6,7 +6,10 @@ import os
 import numpy as np
 import pytest
 
-from sim.dataset import DatasetHeader, Segment, episode_dir, generate, write_json
+from formats.atomic import write_json_atomic as write_json
+from formats.dataset import DatasetHeader, Segment, episode_dir
+from formats.errors import UserError
+from sim.dataset import generate
 
 
 def _header(episodes=4, seed=3):
@@ -37,7 +40,7 @@ def _read(root):
 def test_layout_and_frame_bounds(tmp_path):
     generate(_header(), tmp_path, toy_episode, progress=False)
     header = json.loads((tmp_path / "dataset.json").read_text())
-    assert header["format"] == "tlfd-dataset" and header["version"] == 1 and header["episodes"] == 4
+    assert header["format"] == "tlfd-dataset" and header["version"] == 2 and header["group_by"] is None and header["episodes"] == 4
     assert sorted(os.listdir(tmp_path / "episodes")) == ["000000", "000001", "000002", "000003"]
     seg = _read(tmp_path)[0][0]
     assert seg["start_frame"] == int(np.ceil(seg["start_s"] * 10)) and seg["end_frame"] - seg["start_frame"] == 10
@@ -65,5 +68,5 @@ def test_an_interrupted_run_leaves_no_half_episode_and_a_rerun_completes_it(tmp_
 
 def test_a_folder_made_with_other_settings_is_refused(tmp_path):
     generate(_header(seed=3), tmp_path, toy_episode, progress=False)
-    with pytest.raises(ValueError, match="seed"):
+    with pytest.raises(UserError, match="seed"):
         generate(_header(seed=4), tmp_path, toy_episode, progress=False)

@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 
 from execution.rollout import rollout, rollout_seeds
-from execution.tea_loop import TERMINAL_SUBTASKS, run_tea_episode
+from execution.runtime import ObserverSpec
+from execution.tasks.tea import TERMINAL_SUBTASKS, run_tea_episode
 from learning.policies.configuration_itbn import paper_like_confusion
 from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
-from sim.dataset import DatasetHeader, Segment, write_json
+from formats.atomic import write_json_atomic as write_json
+from formats.dataset import DatasetHeader, Segment
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
 # Seconds each skill takes at the keyframes' speed (measured in TeaWorld).
@@ -59,7 +61,7 @@ def test_turn_off_oven_ends_every_allowed_order():
 
 def test_the_first_sub_task_is_chosen_and_performed(policy):
     """The loop's first steps: the start node at the first window, performed by the mink tracker."""
-    record = run_tea_episode(policy, 0, rollout_seeds(0, 1)[0], "oracle", paper_like_confusion(),
+    record = run_tea_episode(policy, 0, rollout_seeds(0, 1)[0], ObserverSpec("oracle", paper_like_confusion()),
                              width=32, height=32, max_duration_s=16.0)
     assert record["decisions"][0] == {"t": 2.0, "action": "turn_on_oven", "posterior": 1.0}
     assert record["actions"] == ["turn_on_oven"]

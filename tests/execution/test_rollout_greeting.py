@@ -12,10 +12,11 @@ import pytest
 from greeting_segments import write_greeting_dataset
 
 from execution.cli import main
-from execution.greeting_loop import TABLE_I_RESPONSES, GreetingScenario, run_greeting_episode
+from execution.runtime import ObserverSpec
+from execution.tasks.greeting import TABLE_I_RESPONSES, GreetingScenario, run_greeting_episode
 from execution.rollout import rollout, rollout_seeds
 from learning.policies.configuration_itbn import paper_like_confusion
-from learning.errors import UserError
+from formats.errors import UserError
 from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
 
@@ -34,8 +35,8 @@ def policy(model_dir):
 
 
 def episode(policy, index, observer="oracle", seed=0, **kwargs):
-    return run_greeting_episode(policy, index, rollout_seeds(seed, index + 1)[index], observer,
-                                paper_like_confusion(), **{**SMALL, **kwargs})
+    return run_greeting_episode(policy, index, rollout_seeds(seed, index + 1)[index],
+                                ObserverSpec(observer, paper_like_confusion()), **{**SMALL, **kwargs})
 
 
 def test_episodes_cycle_through_table_i_with_new_identities():
@@ -123,6 +124,30 @@ def test_an_interrupted_run_is_completed_by_running_again(model_dir, tmp_path, m
     assert not (tmp_path / "resumed" / ".episodes").exists()
     rollout("greeting", model_dir, 2, tmp_path / "fresh", seed=4, render=False, progress=False)
     assert (tmp_path / "resumed" / "eval_info.json").read_bytes() == (tmp_path / "fresh" / "eval_info.json").read_bytes()
+
+
+def test_a_model_retrained_into_the_same_folder_does_not_reuse_old_episodes(tmp_path, monkeypatch):
+    from execution import rollout as runner
+
+    model = tmp_path / "model"
+    train_model("greeting", write_greeting_dataset(tmp_path / "a", seed=0), model)
+    calls = []
+    run_episode = runner.RolloutJob.__call__
+
+    def interrupted(self, index, seed_seq):
+        calls.append(index)
+        if index == 1:
+            raise KeyboardInterrupt
+        return run_episode(self, index, seed_seq)
+
+    monkeypatch.setattr(runner.RolloutJob, "__call__", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        rollout("greeting", model, 2, tmp_path / "out", seed=4, render=False, progress=False)
+    assert (tmp_path / "out" / ".episodes" / "000000.json").exists()
+    train_model("greeting", write_greeting_dataset(tmp_path / "b", seed=1), model)  # same path, new content
+    monkeypatch.setattr(runner.RolloutJob, "__call__", lambda self, i, s: (calls.append(i), run_episode(self, i, s))[1])
+    rollout("greeting", model, 2, tmp_path / "out", seed=4, render=False, progress=False)
+    assert calls == [0, 1, 0, 1], "episode 0 of the old model was run again for the new one"
 
 
 @pytest.mark.slow

@@ -1,28 +1,40 @@
 <!--
-  The tea table: a table with an oven (hot plate), a pitcher of water, a cup, a sugar bowl with a
-  spoon, a milk jug and a teabag; floor, lights, skybox and the cameras that film the demos.
+  The tea scene: the YuMi-style robot (sim/assets/yumi/yumi.xml) standing on a table with an oven
+  (hot plate), a pitcher of water, a cup, a sugar bowl with a spoon, a milk jug and a teabag; floor,
+  lights, skybox and the cameras that film the demos. Loaded alone (python -m mujoco.viewer
+  sim/assets/tea/scene.xml) it is the nominal layout; sim/tasks/tea/scene.py loads it, randomises
+  the layout, the key light and the cameras from a seed, and names the robot's home key "home".
 
   World frame: z up, origin on the floor below the robot; the table top is at z = 0.75 and the
-  robot stands on it at the site robot_mount, facing +x. sim/tasks/tea_scene.py attaches the
-  robot (sim/assets/yumi.xml) there and adds the scene's home keyframe.
+  robot stands on it at the site robot_mount, facing +x. The robot is attached there with the
+  prefix "yumi/" (yumi/left_joint_1, yumi/left_tool, ...); the scene's own names have none. Its
+  keyframe comes along as "yumi/home": the robot at its home pose, and (MuJoCo fills in what the
+  robot file does not know) every free object where the layout put it.
 
   Every free object has its origin at the centre of its base, so it rests on the table with
-  qpos z = 0.75. Prop geoms both render and collide (class prop, group 1).
+  qpos z = 0.75. Prop geoms both render and collide (class prop, group 1); so do the table and
+  the oven (class furniture, group 1). The robot's geoms keep its own classes: visual (group 2,
+  no contact) and collision (group 3).
 
   Switches a task module drives:
   - oven_knob: hinge on the oven, 0 (off) to pi/2 (on); the handle bar is 14 mm wide to pinch.
   - oven_indicator: its rgba, and the material of oven_plate_ring, are set by
-    tea_scene.set_oven_indicator(model, on).
+    sim.tasks.tea.scene.set_oven_indicator(model, on).
   - cup_liquid: a cylinder in the cup, sunk into its bottom when empty; a task raises the level by
-    changing its half-height geom_size[1] and geom_pos[2] (tea_scene.set_cup_liquid_level) and
-    colours it (set_cup_liquid_rgba).
+    changing its half-height geom_size[1] and geom_pos[2] (set_cup_liquid_level) and colours it
+    (set_cup_liquid_rgba).
   - cup_sugar, spoon_sugar: sugar in the cup and on the spoon's head, hidden (alpha 0) until the
     effects show them; pour_stream: the falling water or milk, drawn in the cup's frame.
 
-  Sizes chosen for the skills (sim/tasks/skills): the cup is 80 mm inside so the teabag (58 x 46 mm)
-  drops in and the spoon's head (52 mm) stirs; its handle faces +y, the left hand, which holds it
-  while the right pours; the pitcher's handle faces -y (the right hand), its spout +y (the cup).
-  Handles are gripped from above, the fingers closing across them.
+  The grasp welds (grasp_<arm>_<body>, one per gripper and graspable body, all off) are added by
+  sim.tasks.tea.scene after this file is loaded: MuJoCo merges an attached model's equalities after
+  the file's own, and the welds must come after the robot's finger couplings to keep the order
+  (and so the solver's results) of the composed model the code used to build.
+
+  Sizes chosen for the skills (sim/tasks/tea/skills): the cup is 80 mm inside so the teabag
+  (58 x 46 mm) drops in and the spoon's head (52 mm) stirs; its handle faces +y, the left hand,
+  which holds it while the right pours; the pitcher's handle faces -y (the right hand), its spout
+  +y (the cup). Handles are gripped from above, the fingers closing across them.
 -->
 <mujoco model="tea_table">
   <compiler angle="radian" autolimits="true"/>
@@ -50,6 +62,7 @@
   </default>
 
   <asset>
+    <model name="yumi" file="../yumi/yumi.xml"/>
     <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.75" rgb2="0.1 0.12 0.15"
       width="512" height="3072"/>
     <texture name="floor" type="2d" builtin="checker" rgb1="0.32 0.34 0.37" rgb2="0.24 0.26 0.29"
@@ -221,5 +234,10 @@
       <geom name="teabag_tag" class="prop" type="box" pos="0.088 0 0.0015" size="0.017 0.014 0.0015"
         material="teabag_tag" contype="0" conaffinity="0" density="0"/>
     </body>
+
+    <!-- The robot, last so that its bodies, joints and actuators follow the scene's. -->
+    <frame pos="0 0 0.75">  <!-- at robot_mount -->
+      <attach model="yumi" body="torso" prefix="yumi/"/>
+    </frame>
   </worldbody>
 </mujoco>

@@ -11,7 +11,7 @@ import pytest
 
 from sim.video import read_video
 
-SMALL = dict(episodes=2, subtasks=1, width=48, height=48, seed=5)
+SMALL = dict(episodes=3, subtasks=1, width=48, height=48, seed=5)
 
 
 def _argv(out):
@@ -72,7 +72,7 @@ def test_an_interrupted_run_resumes_into_the_same_dataset_with_two_workers(seria
     assert visible == ["000000"], "only finished episodes are visible"
     result = subprocess.run(argv + ["--workers", "2"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    assert "2 demonstrations, 2 successful" in result.stdout
+    assert f"{SMALL['episodes']} demonstrations, {SMALL['episodes']} successful" in result.stdout
     assert not list((out / "episodes").glob(".*")), "no temporary folder is left"
     for (labels, frames), (want_labels, want_frames) in zip(_episodes(out), _episodes(root), strict=True):
         assert labels == want_labels, "same seed, same labels, whatever the workers"
@@ -81,3 +81,18 @@ def test_an_interrupted_run_resumes_into_the_same_dataset_with_two_workers(seria
         # ran on the rendering thread (sim.video now encodes on a thread of its own).
         assert hashlib.sha256(frames.tobytes()).hexdigest() == hashlib.sha256(want_frames.tobytes()).hexdigest(), \
             "same seed, same frames"
+
+
+def test_a_policy_trains_on_the_generated_dataset_through_the_reader(serial, tmp_path):
+    from learning.dataset import load_dataset
+    from learning.policies.factory import make_policy
+    from learning.train import train_model
+
+    root, metas = serial
+    dataset = load_dataset(root, "tea")
+    assert dataset.fps == 10 and dataset.group_by is None and len(dataset.episodes) == SMALL["episodes"]
+    model = train_model("tea", root, tmp_path / "model")
+    policy = make_policy(model)
+    first = metas[0]["order"][0]
+    assert policy.task == "tea" and policy.fps == 10 and policy.demonstrated_repeats(first) == 1
+    assert policy.training["train_episodes"] == 2 and policy.training["failed_episodes_left_out"] == 0

@@ -11,6 +11,7 @@ import sim  # noqa: F401
 import mujoco
 
 from execution.cli import main
+from formats.errors import UserError
 from sim.rendering import SceneRenderer, body_pixel_count, check_size, subtree_bodies
 from sim.scenes import SCENES, load_scene
 
@@ -52,7 +53,7 @@ def test_full_preset_draws_shadows_and_reflections_that_fast_leaves_out(tea):
 def test_largest_buffer_size_renders_and_one_pixel_more_is_refused(tea):
     width, height = tea.model.vis.global_.offwidth, tea.model.vis.global_.offheight
     check_size(tea.model, width, height)
-    with pytest.raises(ValueError, match="exceeds the scene's offscreen buffer"):
+    with pytest.raises(UserError, match="exceeds the scene's offscreen buffer"):
         SceneRenderer(tea.model, width + 1, height)
 
 

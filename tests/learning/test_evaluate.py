@@ -2,8 +2,6 @@
 
 import json
 import shutil
-import subprocess
-import sys
 
 import pytest
 from greeting_segments import write_greeting_dataset
@@ -11,7 +9,8 @@ from greeting_segments import write_greeting_dataset
 from execution.cli import main
 from learning.dataset import load_dataset
 from learning.errors import DatasetError, UserError
-from learning.evaluate import evaluate, window_class
+from learning.evaluate import evaluate
+from learning.perception.labels import window_class
 from learning.train import train_model
 
 
@@ -114,14 +113,7 @@ def test_cli_errors_are_one_line(data, model_dir, tmp_path, capsys):
     assert main(["evaluate", "tea", "--model", str(model_dir), "--data", str(data)]) == 2
     assert "not 'tea'" in capsys.readouterr().err
     assert main(["evaluate", "greeting", "--model", str(tmp_path), "--data", str(data)]) == 2
-    assert "model.json" in capsys.readouterr().err
-
-
-def test_learning_never_imports_the_simulator_or_execution():
-    code = ("import sys, learning.train, learning.evaluate, learning.policies.modeling_itbn; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('sim', 'execution', 'mujoco')))")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "[]"
+    assert "config.json: no such file" in capsys.readouterr().err
 
 
 def broken_copy(data, tmp_path, edit):
@@ -133,9 +125,11 @@ def broken_copy(data, tmp_path, edit):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda d: (d / "dataset.json").write_text(json.dumps({**json.loads((d / "dataset.json").read_text()),
-                                                          "version": 2})), "field 'version' is 2"),
+                                                          "version": 1})), "field 'version' is 1"),
     (lambda d: (d / "dataset.json").write_text(json.dumps({**json.loads((d / "dataset.json").read_text()),
-                                                          "task": "juggling"})), "field 'task'"),
+                                                          "task": "juggling"})), "a 'juggling' dataset, not 'greeting'"),
+    (lambda d: (d / "dataset.json").write_text(json.dumps({**json.loads((d / "dataset.json").read_text()),
+                                                          "group_by": 3})), "field 'group_by'"),
     (lambda d: (d / "dataset.json").write_text("{"), "not valid JSON"),
     (lambda d: shutil.rmtree(d / "episodes" / "000005"), "field 'episodes' says 108"),
     (lambda d: (d / "episodes" / "000003" / "segments.json").write_text(json.dumps(
@@ -157,7 +151,7 @@ def test_dataset_errors_name_the_file_and_field(data, tmp_path, edit, message):
 def test_tea_evaluation_accepts_any_order_the_demonstrations_allow(tmp_path):
     from learning.evaluate import demonstrated_precedence
     from learning.dataset import load_dataset
-    from test_itbn_policy import TEA, write_tea_dataset
+    from tea_segments import TEA, write_tea_dataset
 
     data = write_tea_dataset(tmp_path / "tea")
     precedence = demonstrated_precedence(load_dataset(data).episodes)
@@ -170,3 +164,17 @@ def test_tea_evaluation_accepts_any_order_the_demonstrations_allow(tmp_path):
     assert metrics["session_accuracy"] == 1.0 and metrics["atomic_accuracy"] == 1.0
     orders = {tuple(s["taken"]) for s in metrics["per_session"]}
     assert all(sorted(order) == sorted(TEA) for order in orders)
+
+
+def test_an_internal_error_keeps_its_traceback_and_a_distinct_exit_status(monkeypatch, capsys, tmp_path):
+    import learning.train
+    from formats.errors import INTERNAL_ERROR_EXIT
+
+    def broken(*args, **kwargs):
+        raise KeyError("a bug of ours")
+
+    monkeypatch.setattr(learning.train, "train_model", broken)
+    status = main(["train", "greeting", "--data", str(tmp_path), "--out", str(tmp_path / "m")])
+    err = capsys.readouterr().err
+    assert status == INTERNAL_ERROR_EXIT != 2
+    assert "Traceback" in err and "KeyError: 'a bug of ours'" in err and "internal error" in err

@@ -3,10 +3,11 @@
   primitive geoms.
 
   Frames: x forward (the way the child faces), y to the child's left, z up; the origin is on the
-  floor under the seat. Names are local; the greeting scene attaches this file with the prefix
-  "participant_" (so "head" becomes "participant_head").
+  floor under the seat. Names are local; sim.tasks.greeting.scene attaches this file at the frame
+  participant_seat of sim/assets/greeting/scene.xml with the prefix "participant_" (so "head"
+  becomes "participant_head").
 
-  Appearance is set in code (sim.tasks.greeting_scene.apply_appearance): the materials "skin",
+  Appearance is set in code (sim.tasks.greeting.scene.apply_appearance): the materials "skin",
   "hair" and "shirt" are recoloured, and every length is scaled by height / 1.25 m, the chair
   included.
 

@@ -70,6 +70,19 @@ def _episodes(root):
     return sorted(p for p in (root / "episodes").iterdir() if p.is_dir())
 
 
+def test_a_policy_trains_on_the_generated_dataset_through_the_reader(dataset, tmp_path):
+    from learning.dataset import load_dataset
+    from learning.policies.factory import make_policy
+    from learning.train import train_model
+
+    data = load_dataset(dataset, "greeting")
+    assert data.group_by == "participant" and {e.group for e in data.episodes} == {"p00", "p01"}
+    policy = make_policy(train_model("greeting", dataset, tmp_path / "model"))
+    # One participant of two is held out: training sees the other's three sessions only.
+    assert len(policy.training["test_groups"]) == 1 and policy.training["train_episodes"] == 3
+    assert policy.fps == 15 and policy.demonstrated_repeats("sd") == 1
+
+
 def test_dataset_layout_and_meta(dataset):
     header = json.loads((dataset / "dataset.json").read_text())
     assert header["task"] == "greeting" and header["fps"] == 15 and header["actors"] == ACTORS
