@@ -19,10 +19,12 @@ between x and y with x starting first, and y directly after x in at least one de
 pgmpy's search keeps the graph acyclic, and breaks ties in a fixed order, so the structure does not
 depend on string hashing (``PYTHONHASHSEED``).
 
-The search scores the demonstrations together with as many **null sessions** (no event occurs,
-every relation node ``none``) as there are demonstrations, as TR-LfD's code did. Without them a task
-whose events all occur in every demonstration (tea) has constant event columns, nothing for BIC to
-explain, and no edges; see ``Itbn.learn``.
+When every event occurs in every demonstration (tea), the search scores the demonstrations
+together with as many **null sessions** (no event occurs, every relation node ``none``) as there
+are demonstrations, as TR-LfD's code did: without them the event columns are constant, BIC has
+nothing to explain, and no edge is learned. Where the demonstrations themselves show events absent
+(the greeting's prompts, rewards and aborts), their absences are the contrast and no null session
+is added (``ItbnConfig.null_sessions``; see ``Itbn.learn``).
 
 Parameters: maximum likelihood, or a BDeu prior for small data, from the demonstrations alone (not
 the null sessions); relation nodes keep their definition (``none`` exactly when an endpoint event
@@ -210,6 +212,14 @@ def episode_table(episodes: Sequence[Episode], stats: TemporalStatistics, pairs:
     return table, state_names
 
 
+def needs_null_sessions(stats: "TemporalStatistics", mode: str) -> bool:
+    """Whether the structure search needs null sessions: ``always``, ``never``, or (``auto``) when
+    every event occurs in every demonstration, so that the data alone shows no absence at all."""
+    if mode == "auto":
+        return all(stats.event_counts.get(e, 0) == stats.episodes for e in stats.events)
+    return mode == "always"
+
+
 def with_null_sessions(table: pd.DataFrame, events: Sequence[str], count: int) -> pd.DataFrame:
     """``table`` with ``count`` null sessions appended: rows in which no event occurs (every event
     ``N``, every relation node ``none``), the contrast structure learning needs (see ``Itbn.learn``)."""
@@ -379,7 +389,7 @@ class Itbn:
         """Learn the structure (BIC hill climbing) and the parameters from labelled episodes.
 
         ``bic`` is the score the search maximised: the learned structure's ``ItbnBic`` over the
-        demonstrations and their null sessions.
+        demonstrations (and their null sessions, where they were added).
         """
         if not episodes:
             raise ValueError("cannot learn an ITBN from no episodes")
@@ -393,7 +403,9 @@ class Itbn:
         # i.e. where x is y's temporal reference; the candidates (above) already limit edges to
         # pairs that the demonstrations order. As many null sessions as demonstrations keeps that
         # contrast growing with the data, as the evidence of real absences would.
-        search_table = with_null_sessions(table, stats.events, len(table))
+        search_table = table
+        if needs_null_sessions(stats, config.null_sessions):
+            search_table = with_null_sessions(table, stats.events, len(table))
         edges = learn_structure(search_table, state_names, stats.events, candidates)
         bic = ItbnBic(search_table, state_names).total(stats.events, edges, candidates)
         # Parameters from the demonstrations alone: the null sessions are a device for the

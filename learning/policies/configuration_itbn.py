@@ -50,6 +50,11 @@ class ItbnConfig:
     relation_tolerance_steps: int = 2
     # The policy takes an event when its posterior reaches this (TR-LfD: MAP prediction, i.e. 0.5).
     decision_threshold: float = 0.5
+    # Null sessions (no event occurs) added to the structure search: "always" (TR-LfD's code pads
+    # the data with as many all-absent rows as sessions), "never", or "auto" (ours): only when every
+    # event occurs in every demonstration (tea), where without them BIC sees constant columns and
+    # learns no edge; where the demonstrations show absences (the greeting), those are the contrast.
+    null_sessions: str = "auto"
     # Parameter estimation: "mle" (TR-LfD) or "bdeu" (a BDeu prior, for small data).
     estimator: str = "mle"
     bdeu_equivalent_sample_size: float = 5.0
@@ -72,6 +77,8 @@ class ItbnConfig:
             (self.relation_tolerance_steps >= 0, "relation_tolerance_steps must be >= 0"),
             (0.0 < self.decision_threshold <= 1.0, "decision_threshold must be in (0, 1]"),
             (self.estimator in ("mle", "bdeu"), f"estimator must be 'mle' or 'bdeu', got {self.estimator!r}"),
+            (self.null_sessions in ("auto", "always", "never"),
+             f"null_sessions must be 'auto', 'always' or 'never', got {self.null_sessions!r}"),
             (self.bdeu_equivalent_sample_size > 0, "bdeu_equivalent_sample_size must be > 0"),
             (0.0 < self.test_fraction < 1.0, "test_fraction must be in (0, 1)"),
         ]

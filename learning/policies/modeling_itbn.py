@@ -368,6 +368,13 @@ class ItbnPolicy(Policy):
         candidates = [e for e in state.open_events if self._actor(e) == "robot"]
         return self._act(candidates, t)
 
+    def _succession_count(self, event: str) -> int:
+        """How many demonstrations performed ``event`` right after the last event (or first)."""
+        stats, last = self.model.itbn.stats, self.state.last_event
+        if last is None:
+            return stats.first_counts.get(event, 0)
+        return stats.follow_counts.get((last, event), 0)
+
     def _actor(self, event: str) -> str:
         return self.model.itbn.actors[event]
 
@@ -388,13 +395,21 @@ class ItbnPolicy(Policy):
         state.robot_busy = False
 
     def _act(self, candidates: list[str], t: float) -> str | None:
-        """Start the best robot candidate now, if one reaches the threshold."""
-        best, best_interval = None, None
+        """Start the best robot candidate now, if one reaches the threshold.
+
+        Candidates of equal posterior (tea's sub-tasks that the demonstrations leave unordered all
+        reach 1) go to the one the demonstrators most often performed right after the last event
+        (or first, at the start), then to the first in label order: the policy follows the
+        demonstrated habits, not the order in which the labels happen to be listed."""
+        best, best_interval, best_habit = None, None, -1
         for event in candidates:
             interval = (t, t + self.model.durations_s.get(event, 0.0))
             chosen = self._choose([event], interval, ROBOT)
-            if chosen is not None and (best is None or chosen[1] > best[1]):
-                best, best_interval = chosen, interval
+            if chosen is None:
+                continue
+            habit = self._succession_count(event)
+            if best is None or chosen[1] > best[1] + 1e-9 or (abs(chosen[1] - best[1]) <= 1e-9 and habit > best_habit):
+                best, best_interval, best_habit = chosen, interval, habit
         if best is None:
             return None
         event = best[0]

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-MOTIONS_DIR = Path(__file__).parent / "greeting" / "motions"
 FORMAT = "tlfd-joint-keyframes"
 
 

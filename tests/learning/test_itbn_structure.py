@@ -131,6 +131,37 @@ def test_a_policy_from_varied_orders_need_not_follow_the_label_order():
     assert tuple(actions[2:-1]) in middles  # one of the demonstrated orders
 
 
+def test_among_unordered_sub_tasks_the_policy_follows_the_demonstrators_habit():
+    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow
+
+    # Teabag before milk always; sugar mostly right after the water (4 of 6), which the label
+    # order (teabag first) would not choose.
+    middles = [("add_sugar", "add_teabag", "add_milk", "stir")] * 2 + [("add_teabag", "add_milk", "add_sugar", "stir")]
+    model = ItbnReasoningModel.learn("tea", tea_episodes(middles, repeats=2), TEA_ACTORS, TEA, ItbnConfig())
+    policy, config = ItbnPolicy(model), model.config
+    actions, robot_until = [], -1
+    for j in range(300):
+        start = j * config.stride_frames / config.fps
+        action = policy.step(ObservationWindow(start, start + config.window_s, "ROBOT" if j <= robot_until else "NULL"))
+        if action is not None:
+            actions.append(action)
+            robot_until = j + 4
+        if policy.finished:
+            break
+    assert actions == [TEA[0], TEA[1], "add_sugar", "add_teabag", "add_milk", "stir", TEA[-1]]
+
+
+def test_a_task_whose_demonstrations_show_absences_gets_no_null_sessions():
+    from learning.itbn import needs_null_sessions
+
+    episodes = tea_episodes(TEA_MIDDLES)
+    stats = TemporalStatistics.from_episodes(episodes, TEA_ACTORS, TEA, ItbnConfig().eps)
+    assert needs_null_sessions(stats, "auto") and needs_null_sessions(stats, "always")
+    shorter = [Episode(e.index, e.path, e.segments[:-1], {}) if e.index % 2 else e for e in episodes]
+    stats = TemporalStatistics.from_episodes(shorter, TEA_ACTORS, TEA, ItbnConfig().eps)
+    assert not needs_null_sessions(stats, "auto") and not needs_null_sessions(stats, "never")
+
+
 def print_tie_model() -> None:
     """Print the tie sessions' learned edges and model JSON: what a run under one hash seed gives."""
     episodes, actors, labels = tie_episodes()

@@ -10,6 +10,7 @@ demonstrator), and the closed loop drives the same world with a learned policy.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -25,8 +26,9 @@ from sim.tasks.greeting.protocol import (
     utterance,
 )
 from sim.tasks.greeting.audio import ROBOT_VOICE, SoundTrack, synthesize, utterance_duration
-from sim.tasks.joint_motion import MOTIONS_DIR, load_motions
+from sim.tasks.joint_motion import load_motions
 
+MOTIONS_DIR = Path(__file__).parent / "motions"  # the robot's keyframe gestures, as data
 CONTROL_HZ = 100  # how often the gestures and the participant's servos get new targets
 BLINK_S = 0.15
 
