@@ -24,14 +24,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from learning.perception.window import PerceptionWindow
 from learning.policies.pretrained import Decision, PolicySnapshot
 from execution.runtime import EpisodeHook, Session
-from sim.recording import EpisodeRecorder
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
 
 APPLICATION_ID = "temporal-lfd"
 
@@ -54,6 +56,8 @@ class RolloutRecorder(EpisodeHook):
     wants_policy_state = True
 
     def __init__(self, path: str | Path, recording_id: str, index: int, camera: str):
+        from sim.recording import EpisodeRecorder  # rerun, imported when a recording is asked for
+
         self.recorder = EpisodeRecorder(path, APPLICATION_ID, recording_id, episode_prefix(index), jpeg_quality=90)
         self.camera = camera
         self.session: Session | None = None
@@ -77,6 +81,8 @@ class RolloutRecorder(EpisodeHook):
                 rec.scalar(t, f"policy/candidates/{event}", posterior)
             for name, value in before.scalars.items():
                 rec.scalar(t, f"policy/{name}", value)
+            import rerun as rr
+
             rec.at(t)
             rec.stream.log(f"{rec.prefix}/policy/state", rr.TextDocument(before.text, media_type="text/markdown"))
         for decision in decisions:
@@ -92,8 +98,10 @@ class RolloutRecorder(EpisodeHook):
         return self.recorder.close()
 
 
-def episode_tab(index: int, title: str, task: str) -> rrb.Container:
+def episode_tab(index: int, title: str, task: str) -> "rrb.Container":
     """One episode's layout: the camera and the lanes on the left, the policy on the right."""
+    import rerun.blueprint as rrb
+
     root = f"/{episode_prefix(index)}"
     left = [
         rrb.Spatial2DView(origin=f"{root}/camera", name="camera"),
@@ -113,6 +121,8 @@ def episode_tab(index: int, title: str, task: str) -> rrb.Container:
     return rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*right), name=title)
 
 
-def rollout_blueprint(task: str, tabs: list[tuple[int, str]]) -> rrb.Blueprint:
+def rollout_blueprint(task: str, tabs: list[tuple[int, str]]) -> "rrb.Blueprint":
     """A tab per recorded episode, named by ``tabs`` (index, title)."""
+    import rerun.blueprint as rrb
+
     return rrb.Blueprint(rrb.Tabs(*(episode_tab(index, title, task) for index, title in tabs)), collapse_panels=True)

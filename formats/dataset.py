@@ -18,7 +18,6 @@ seen in training), or null when every episode is its own group. Version 1 had no
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from formats import jsonfile
 from formats.errors import DatasetError
 
 FORMAT = "tlfd-dataset"
@@ -121,13 +121,8 @@ def episode_dir(root: Path, index: int) -> Path:
 
 
 def read_json(path: Path, error: type[Exception] = DatasetError) -> Any:
-    """The JSON in ``path``, or ``error`` naming the file."""
-    try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise error(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise error(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    """The JSON in ``path``, or ``error`` (a DatasetError) naming the file."""
+    return jsonfile.read_json(path, error)
 
 
 def require_field(record: dict[str, Any], name: str, kinds: type | tuple[type, ...], where: str,

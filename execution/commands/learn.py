@@ -7,6 +7,7 @@ from pathlib import Path
 
 
 def register(subparsers) -> None:
+    from learning.evaluate import OBSERVATION_MODES
     from learning.policies.factory import DEFAULT_POLICY, POLICY_CLASSES
     from sim.tasks import tasks
 
@@ -38,7 +39,7 @@ def register(subparsers) -> None:
     evaluate.add_argument("task", choices=names, help="the task of the model and the dataset")
     evaluate.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
     evaluate.add_argument("--data", type=Path, required=True, help="the dataset directory to replay")
-    evaluate.add_argument("--observations", choices=("oracle", "noisy"), default="oracle",
+    evaluate.add_argument("--observations", choices=OBSERVATION_MODES, default="oracle",
                           help="window observations from the labels exactly, or through a confusion matrix "
                                "(default oracle)")
     evaluate.add_argument("--confusion", type=Path, default=None,

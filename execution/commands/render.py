@@ -5,16 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sim.scenes import SCENES
 
 
 def register(subparsers) -> None:
+    from sim.tasks import tasks
+
     parser = subparsers.add_parser(
         "render",
         help="render a still PNG of a scene",
         description="Render a still PNG of a scene from one of its cameras, offscreen.",
     )
-    parser.add_argument("scene", choices=sorted(SCENES), help="which scene to render")
+    parser.add_argument("scene", choices=sorted(tasks()), help="which scene to render")
     parser.add_argument("--out", type=Path, required=True, help="the PNG file to write")
     parser.add_argument(
         "--camera",

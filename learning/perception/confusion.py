@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -10,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from formats.errors import UserError
+from formats.jsonfile import read_json
 from learning.perception.labels import OBSERVATION_CLASSES
 
 
@@ -44,12 +44,7 @@ def load_confusion(path: Path | None) -> dict[str, dict[str, float]]:
     """The confusion matrix in ``path`` ({true: {observed: p}} over ROBOT, HUMAN, NULL), or the default."""
     if path is None:
         return paper_like_confusion()
-    try:
-        matrix = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such confusion-matrix file") from None
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    matrix = read_json(path, UserError, hint="the confusion matrix of --confusion")
     try:
         return validate_confusion(matrix, str(path))
     except ValueError as exc:

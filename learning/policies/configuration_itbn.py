@@ -7,13 +7,13 @@ tasks from demonstrations: the role of temporal reasoning", RO-MAN 2019) and its
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from formats.atomic import write_json_atomic
 from formats.errors import ModelError
+from formats.jsonfile import read_json_object
 from learning.perception.confusion import paper_like_confusion, validate_confusion
 from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
 
@@ -114,12 +114,4 @@ class ItbnConfig:
 
     @classmethod
     def load(cls, path: Path) -> "ItbnConfig":
-        try:
-            data = json.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise ModelError(f"{path}: no such file") from None
-        except json.JSONDecodeError as exc:
-            raise ModelError(f"{path}: not valid JSON ({exc})") from None
-        if not isinstance(data, dict):
-            raise ModelError(f"{path}: expected a JSON object")
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_json_object(path, ModelError), source=str(path))

@@ -7,11 +7,11 @@ one line to :data:`POLICY_CLASSES` (or calls :func:`register_policy` from its ow
 from __future__ import annotations
 
 import importlib
-import json
 from pathlib import Path
 from typing import Any
 
 from formats.errors import ModelError, UserError
+from formats.jsonfile import read_json_object
 from learning.policies.pretrained import Policy
 
 # type -> "module:Class"; imported on first use so that the CLI starts without torch.
@@ -44,14 +44,7 @@ def model_type(model_dir: str | Path) -> str:
     if not model_dir.is_dir():
         raise ModelError(f"{model_dir}: no such model directory")
     path = model_dir / "config.json"
-    try:
-        config = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"{path}: no such file (train a model with `tlfd train`)") from None
-    except json.JSONDecodeError as exc:
-        raise ModelError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    if not isinstance(config, dict):
-        raise ModelError(f"{path}: expected a JSON object")
+    config = read_json_object(path, ModelError, hint="train a model with `tlfd train`")
     # Models saved before policies had types were all ITBN-RMs.
     type_name = config.get("type", DEFAULT_POLICY)
     if not isinstance(type_name, str) or type_name not in POLICY_CLASSES:

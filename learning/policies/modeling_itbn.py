@@ -27,7 +27,6 @@ that always came before it may still be open.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 import subprocess
@@ -42,6 +41,7 @@ import numpy as np
 
 from formats.atomic import write_json_atomic, write_text_atomic
 from formats.errors import ModelError
+from formats.jsonfile import read_json_object
 from learning.dataset import Episode, episode_events, event_label
 from learning.intervals import inverse, nearest_relation, relation
 from learning.itbn import Itbn, relation_node
@@ -160,13 +160,8 @@ class ItbnReasoningModel:
         if not model_dir.is_dir():
             raise ModelError(f"{model_dir}: no such model directory")
         path = model_dir / "model.json"
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise ModelError(f"{path}: no such file (train a model with `tlfd train`)") from None
-        except json.JSONDecodeError as exc:
-            raise ModelError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-        if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
+        data = read_json_object(path, ModelError, hint="train a model with `tlfd train`")
+        if data.get("format") != MODEL_FORMAT:
             raise ModelError(f"{path}: field 'format' must be '{MODEL_FORMAT}'")
         if data.get("version") != MODEL_VERSION:
             raise ModelError(f"{path}: field 'version' is {data.get('version')!r}; this reader knows {MODEL_VERSION}")

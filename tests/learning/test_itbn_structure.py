@@ -109,45 +109,45 @@ def test_tea_edges_follow_the_demonstrated_partial_order():
     assert itbn.network.get_cpds("turn_on_oven").get_values().ravel().tolist() == [0.0, 1.0]
 
 
+def robot_actions(policy, windows: int = 300) -> list[str]:
+    """The actions ``policy`` takes when nobody else is in the scene: ROBOT windows while its action
+    runs, else NULL."""
+    from learning.policies.modeling_itbn import ObservationWindow
+
+    config = policy.config
+    actions, robot_until = [], -1
+    for j in range(windows):
+        start = j * config.stride_frames / config.fps
+        action = policy.step(ObservationWindow(start, start + config.window_s, "ROBOT" if j <= robot_until else "NULL"))
+        if action is not None:
+            actions.append(action)
+            robot_until = j + 4
+        if policy.finished:
+            break
+    return actions
+
+
 def test_a_policy_from_varied_orders_need_not_follow_the_label_order():
-    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow
+    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 
     # Milk always before sugar, against the labels' order; teabag anywhere.
     middles = [m for m in TEA_MIDDLES if m.index("add_milk") < m.index("add_sugar")]
     episodes = tea_episodes(middles)
     model = ItbnReasoningModel.learn("tea", episodes, TEA_ACTORS, TEA, ItbnConfig())
     assert ("add_milk", "add_sugar") in model.itbn.edges
-    policy, config = ItbnPolicy(model), model.config
-    actions, robot_until = [], -1
-    for j in range(300):  # nobody else in the scene: ROBOT windows while an action runs, else NULL
-        start = j * config.stride_frames / config.fps
-        action = policy.step(ObservationWindow(start, start + config.window_s, "ROBOT" if j <= robot_until else "NULL"))
-        if action is not None:
-            actions.append(action)
-            robot_until = j + 4
-        if policy.finished:
-            break
+    actions = robot_actions(ItbnPolicy(model))
     assert actions != TEA
     assert tuple(actions[2:-1]) in middles  # one of the demonstrated orders
 
 
 def test_among_unordered_sub_tasks_the_policy_follows_the_demonstrators_habit():
-    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow
+    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 
     # Teabag before milk always; sugar mostly right after the water (4 of 6), which the label
     # order (teabag first) would not choose.
     middles = [("add_sugar", "add_teabag", "add_milk", "stir")] * 2 + [("add_teabag", "add_milk", "add_sugar", "stir")]
     model = ItbnReasoningModel.learn("tea", tea_episodes(middles, repeats=2), TEA_ACTORS, TEA, ItbnConfig())
-    policy, config = ItbnPolicy(model), model.config
-    actions, robot_until = [], -1
-    for j in range(300):
-        start = j * config.stride_frames / config.fps
-        action = policy.step(ObservationWindow(start, start + config.window_s, "ROBOT" if j <= robot_until else "NULL"))
-        if action is not None:
-            actions.append(action)
-            robot_until = j + 4
-        if policy.finished:
-            break
+    actions = robot_actions(ItbnPolicy(model))
     assert actions == [TEA[0], TEA[1], "add_sugar", "add_teabag", "add_milk", "stir", TEA[-1]]
 
 

@@ -15,7 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import lfilter
+
+
+def lfilter(b, a, x):
+    """scipy.signal.lfilter, imported on first use: scipy.signal costs about a second to import,
+    and every ``tlfd`` command would pay it through the task registry."""
+    from scipy.signal import lfilter as scipy_lfilter
+
+    return scipy_lfilter(b, a, x)
 
 SAMPLE_RATE = 16_000
 SYLLABLE_S = 0.19  # a syllable of conversational speech lasts ~150-250 ms
