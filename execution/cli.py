@@ -10,9 +10,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import errno
 import os
 import sys
 import traceback
+
+# OS errors that come from where the user asked us to write, not from a bug of ours.
+USER_ERRNOS = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENOTDIR,
+                         errno.EISDIR, errno.EEXIST})
 
 COMMAND_MODULES = (
     "execution.commands.render",
@@ -21,6 +26,7 @@ COMMAND_MODULES = (
     "execution.commands.learn",
     "execution.commands.demo",
     "execution.commands.rollout",
+    "execution.commands.validate",
 )
 
 
@@ -61,8 +67,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from formats.errors import INTERNAL_ERROR_EXIT
-
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
@@ -75,12 +79,27 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tlfd: interrupted", file=sys.stderr)
         return 130
-    except Exception:
-        # Not the user's mistake: a bug of ours. Keep the traceback for the report.
-        traceback.print_exc()
-        print(f"tlfd: internal error (exit {INTERNAL_ERROR_EXIT}); please report it with the traceback above",
+    except OSError as exc:
+        if exc.errno not in USER_ERRNOS or os.environ.get("TLFD_DEBUG"):
+            return _internal_error()
+        # A folder the user named that cannot be written (read-only, full, a file in the way).
+        where = exc.filename if exc.filename is not None else "a file"
+        print(f"tlfd: error: {where}: {exc.strerror.lower() if exc.strerror else exc}"
+              f"{'' if exc.errno == errno.ENOSPC else ' (choose another --out, or fix its permissions)'}",
               file=sys.stderr)
-        return INTERNAL_ERROR_EXIT
+        return 2
+    except Exception:
+        return _internal_error()
+
+
+def _internal_error() -> int:
+    """Not the user's mistake: a bug of ours. Keep the traceback for the report."""
+    from formats.errors import INTERNAL_ERROR_EXIT
+
+    traceback.print_exc()
+    print(f"tlfd: internal error (exit {INTERNAL_ERROR_EXIT}); please report it with the traceback above",
+          file=sys.stderr)
+    return INTERNAL_ERROR_EXIT
 
 
 if __name__ == "__main__":

@@ -19,18 +19,23 @@
 Episode ``i`` draws all its randomness from ``SeedSequence([seed, 0xE7A1]).spawn(episodes)[i]``, a
 stream no dataset uses (datasets draw from ``SeedSequence(seed)``, identities from
 ``[seed, 0x57D1]``, demonstrators from ``[seed, 0x7EA]``): results do not depend on ``workers``,
-and the greeting's participants are never the training data's.
+and the greeting's participants are never the training data's. So an episode depends on its index
+and the settings only, and a run completed over several tries (with any ``episodes``) gives what one
+run gives; a rerun with other settings starts afresh, as a finished run's results are replaced by
+a new run's.
+
+A run survives being killed as dataset generation does (:mod:`formats.locking`): it holds
+``OUT/.lock`` while it writes, so a second run into the same folder is refused; its workers die
+with it; the next run removes the temporaries a dead one left.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing
 import shutil
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +45,7 @@ from tqdm import tqdm
 
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
+from formats.locking import output_lock, remove_temporaries, run_each
 from learning.perception.confusion import load_confusion
 from learning.policies.factory import make_policy
 from learning.policies.pretrained import Policy
@@ -173,7 +179,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             observer_model: str | Path | None = None, report: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
 
-    Running again into the same ``out`` with the same settings completes an interrupted run.
+    Running again into the same ``out`` with the same settings completes an interrupted run; a run
+    into an ``out`` that another run is writing is a UserError.
 
     ``render=False`` skips the camera (the oracle and noisy observers read the simulator's ground
     truth, not the frames), for speed; frames are rendered otherwise, at ``width x height``.
@@ -192,9 +199,6 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         from sim.scenes import load_scene
 
         check_size(load_scene(task).model, width, height)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
     parts = out / ".rerun" if rerun_path is not None else None
     content = model_hash(model_dir)
     settings = {"task": task, "model": content, "observer": observer,
@@ -202,74 +206,68 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
                 "confusion": confusion,
                 "width": width, "height": height, "preset": preset, "render": render, "video": video,
                 "rerun": rerun_path is not None}
-    resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
-    recording_id = f"rollout-{task}-{seed}"
-    spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model))
-    job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
-                     str(parts) if parts else None, str(out / "videos") if video else None, recording_id)
+    with output_lock(out):
+        remove_temporaries(out, out / ".episodes", out / "videos", parts)
+        resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
+        recording_id = f"rollout-{task}-{seed}"
+        spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model))
+        job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
+                         str(parts) if parts else None, str(out / "videos") if video else None, recording_id)
 
-    seeds = rollout_seeds(seed, episodes)
-    records = {i: record for i, (record, _) in resumed.items()}
-    walls = {i: wall for i, (_, wall) in resumed.items()}
-    todo = [i for i in range(episodes) if i not in resumed]
-    began = time.perf_counter()
-    bar = tqdm(total=episodes, initial=len(resumed), unit="episode", desc=f"rollout {task}", disable=not progress)
+        seeds = rollout_seeds(seed, episodes)
+        records = {i: record for i, (record, _) in resumed.items()}
+        walls = {i: wall for i, (_, wall) in resumed.items()}
+        todo = [i for i in range(episodes) if i not in resumed]
+        began = time.perf_counter()
+        bar = tqdm(total=episodes, initial=len(resumed), unit="episode", desc=f"rollout {task}", disable=not progress)
 
-    def finished(index: int, result: tuple[dict[str, Any], float]) -> None:
-        records[index], walls[index] = result
-        write_json_atomic(out / ".episodes" / f"{index:06d}.json", {"record": result[0], "wall_s": result[1]})
-        bar.set_postfix(success=f"{sum(r['success'] for r in records.values())}/{len(records)}", refresh=False)
-        bar.update()
+        def finished(index: int, result: tuple[dict[str, Any], float]) -> None:
+            records[index], walls[index] = result
+            write_json_atomic(out / ".episodes" / f"{index:06d}.json", {"record": result[0], "wall_s": result[1]})
+            bar.set_postfix(success=f"{sum(r['success'] for r in records.values())}/{len(records)}", refresh=False)
+            bar.update()
 
-    try:
-        if workers == 1:
-            for i in todo:
-                finished(i, job(i, seeds[i]))
-        else:
-            # spawn, not fork: a forked child would share the parent's OpenGL context.
-            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-                futures = {pool.submit(job, i, seeds[i]): i for i in todo}
-                for future in as_completed(futures):
-                    finished(futures[future], future.result())
-    finally:
-        bar.close()
-    eval_s = time.perf_counter() - began
+        try:
+            run_each(job, {i: (i, seeds[i]) for i in todo}, workers, finished)
+        finally:
+            bar.close()
+        eval_s = time.perf_counter() - began
 
-    per_episode = [records[i] for i in range(episodes)]
-    successes = sum(e["success"] for e in per_episode)
-    info: dict[str, Any] = {
-        "task": task, "model": str(model_dir), "observer": observer, "seed": seed, "episodes": episodes,
-        "confusion": confusion if observer == "noisy" else None,
-        "render": {"width": width, "height": height, "preset": preset} if render else None,
-        "per_episode": per_episode,
-        "aggregated": {
-            "pc_success": 100.0 * successes / episodes,
-            "avg_sum_reward": float(np.mean([e["sum_reward"] for e in per_episode])),
-            "avg_max_reward": float(np.mean([e["max_reward"] for e in per_episode])),
-            "n_episodes": episodes,
-            "windows": sum(e["windows"] for e in per_episode),
-            "windows_misread": sum(e["windows_misread"] for e in per_episode),
-        },
-    }
-    info.update(runtime.summarise(per_episode))
-    if video:
-        info["video_paths"] = [f"videos/episode_{i:06d}.mp4" for i in range(episodes)]
-    write_json_atomic(out / "eval_info.json", info)
-    sim_s = sum(e["duration_s"] for e in per_episode)
-    write_json_atomic(out / "timing.json", {
-        "eval_s": eval_s, "eval_ep_s": eval_s / episodes, "workers": workers, "simulated_s": sim_s,
-        "realtime_factor_per_worker": sim_s / sum(walls.values()),
-        "episode_wall_s": [walls[i] for i in range(episodes)],
-    })
-    if rerun_path is not None:
-        from execution.blueprints import rollout_blueprint
-        from sim.recording import merge_parts
+        per_episode = [records[i] for i in range(episodes)]
+        successes = sum(e["success"] for e in per_episode)
+        info: dict[str, Any] = {
+            "task": task, "model": str(model_dir), "observer": observer, "seed": seed, "episodes": episodes,
+            "confusion": confusion if observer == "noisy" else None,
+            "render": {"width": width, "height": height, "preset": preset} if render else None,
+            "per_episode": per_episode,
+            "aggregated": {
+                "pc_success": 100.0 * successes / episodes,
+                "avg_sum_reward": float(np.mean([e["sum_reward"] for e in per_episode])),
+                "avg_max_reward": float(np.mean([e["max_reward"] for e in per_episode])),
+                "n_episodes": episodes,
+                "windows": sum(e["windows"] for e in per_episode),
+                "windows_misread": sum(e["windows_misread"] for e in per_episode),
+            },
+        }
+        info.update(runtime.summarise(per_episode))
+        if video:
+            info["video_paths"] = [f"videos/episode_{i:06d}.mp4" for i in range(episodes)]
+        write_json_atomic(out / "eval_info.json", info)
+        sim_s = sum(e["duration_s"] for e in per_episode)
+        write_json_atomic(out / "timing.json", {
+            "eval_s": eval_s, "eval_ep_s": eval_s / episodes, "workers": workers, "simulated_s": sim_s,
+            "realtime_factor_per_worker": sim_s / sum(walls.values()),
+            "episode_wall_s": [walls[i] for i in range(episodes)],
+        })
+        if rerun_path is not None:
+            from execution.blueprints import rollout_blueprint
+            from sim.recording import merge_parts
 
-        titles = [(e["episode_ix"], runtime.episode_title(e)) for e in per_episode]
-        merge_parts([parts / f"{i:06d}.rrd" for i in range(episodes)], rerun_path, "temporal-lfd", recording_id,
-                    rollout_blueprint(task, titles))
-        shutil.rmtree(parts, ignore_errors=True)
-    shutil.rmtree(out / ".episodes", ignore_errors=True)
+            titles = [(e["episode_ix"], runtime.episode_title(e)) for e in per_episode]
+            merge_parts([parts / f"{i:06d}.rrd" for i in range(episodes)], rerun_path, "temporal-lfd", recording_id,
+                        rollout_blueprint(task, titles))
+            shutil.rmtree(parts, ignore_errors=True)
+        shutil.rmtree(out / ".episodes", ignore_errors=True)
     if report is not None:
         report(f"{task}: {successes}/{episodes} rollouts successful, pc_success {info['aggregated']['pc_success']:.1f} "
                f"({observer} observer; {info['aggregated']['windows_misread']}/{info['aggregated']['windows']} "

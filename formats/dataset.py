@@ -74,6 +74,8 @@ class DatasetHeader:
     seed: int
     episodes: int
     group_by: str | None = None
+    may_repeat: tuple[str, ...] = ()  # labels that may occur more than once in an episode
+    may_overlap: tuple[tuple[str, str], ...] = ()  # pairs of labels whose segments may overlap
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -81,7 +83,8 @@ class DatasetHeader:
             "format": FORMAT, "version": VERSION, "task": self.task, "labels": list(self.labels),
             "actors": self.actors, "fps": self.fps, "width": self.width, "height": self.height,
             "cameras": list(self.cameras), "render_preset": self.render_preset, "seed": self.seed,
-            "episodes": self.episodes, "group_by": self.group_by, "generator": GENERATOR, **self.extra,
+            "episodes": self.episodes, "group_by": self.group_by, "may_repeat": list(self.may_repeat),
+            "may_overlap": [list(pair) for pair in self.may_overlap], "generator": GENERATOR, **self.extra,
         }
 
 
@@ -138,115 +141,268 @@ def require_field(record: dict[str, Any], name: str, kinds: type | tuple[type, .
 
 
 def _kind_names(kinds: tuple[type, ...]) -> str:
+    if set(kinds) >= {int, float}:
+        kinds = tuple(k for k in kinds if k is not int)
     names = {str: "a string", int: "an integer", float: "a number", list: "a list", dict: "an object",
              bool: "true/false", type(None): "null"}
     return " or ".join(names.get(k, k.__name__) for k in kinds)
 
 
-def read_header(root: Path) -> dict[str, Any]:
-    """``dataset.json`` of ``root``, validated field by field."""
-    path = Path(root) / "dataset.json"
+class Problems:
+    """Every problem found in a dataset, each naming its file, field or line and what was expected."""
+
+    def __init__(self) -> None:
+        self.found: list[str] = []
+
+    def add(self, message: str) -> None:
+        self.found.append(message)
+
+    def __bool__(self) -> bool:
+        return bool(self.found)
+
+    def raise_first(self, root: Path) -> None:
+        """A DatasetError with the first problem (and how many more there are), if any."""
+        if self.found:
+            more = len(self.found) - 1
+            suffix = f" (and {more} more problem{'s' if more > 1 else ''}: tlfd validate {root})" if more else ""
+            raise DatasetError(self.found[0] + suffix)
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_header(header: Any, path: Path, problems: Problems) -> bool:
+    """Check ``dataset.json``; returns whether the episodes can be checked against it."""
     where = str(path)
-    header = read_json(path)
     if not isinstance(header, dict):
-        raise DatasetError(f"{path}: expected a JSON object")
-    fmt = require_field(header, "format", str, where)
-    if fmt != FORMAT:
-        raise DatasetError(f"{path}: field 'format' must be '{FORMAT}', got {fmt!r}")
-    version = require_field(header, "version", int, where)
-    if version != VERSION:
-        raise DatasetError(f"{path}: field 'version' is {version}; this reader knows version {VERSION} "
-                           "(generate the dataset again)")
-    task = require_field(header, "task", str, where)
-    if not task:
-        raise DatasetError(f"{path}: field 'task' must be a non-empty name")
-    labels = require_field(header, "labels", list, where)
-    names_ok = all(isinstance(x, str) and x and "#" not in x for x in labels)
-    if not labels or not names_ok or len(set(labels)) != len(labels):
-        raise DatasetError(f"{path}: field 'labels' must be a non-empty list of distinct names without '#'")
-    actors = require_field(header, "actors", dict, where)
+        problems.add(f"{path}: expected a JSON object")
+        return False
+    try:
+        fmt = require_field(header, "format", str, where)
+        if fmt != FORMAT:
+            raise DatasetError(f"{path}: field 'format' must be '{FORMAT}', got {fmt!r}")
+        version = require_field(header, "version", int, where)
+        if version != VERSION:
+            raise DatasetError(f"{path}: field 'version' is {version}; this reader knows version {VERSION} "
+                               "(generate the dataset again)")
+    except DatasetError as error:
+        problems.add(str(error))
+        return False
+    checks: list[tuple[str, Any]] = []
+    usable = True
+    for name, kinds in (("task", str), ("labels", list), ("actors", dict), ("fps", (int, float)),
+                        ("episodes", int), ("group_by", (str, type(None))), ("may_repeat", list),
+                        ("may_overlap", list)):
+        try:
+            checks.append((name, require_field(header, name, kinds, where)))
+        except DatasetError as error:
+            problems.add(str(error))
+            usable = False
+    if not usable:
+        return False
+    values = dict(checks)
+    labels = values["labels"]
+    if not values["task"]:
+        problems.add(f"{path}: field 'task' must be a non-empty name")
+    if not labels or not all(isinstance(x, str) and x and "#" not in x for x in labels) or len(set(labels)) != len(labels):
+        problems.add(f"{path}: field 'labels' must be a non-empty list of distinct names without '#'")
+        return False
+    actors = values["actors"]
     if set(actors) != set(labels) or not all(actor in ACTORS for actor in actors.values()):
-        raise DatasetError(
-            f"{path}: field 'actors' must give each label one of {', '.join(ACTORS)} (labels: {', '.join(labels)})"
-        )
-    fps = require_field(header, "fps", (int, float), where)
-    if not (math.isfinite(fps) and fps > 0):
-        raise DatasetError(f"{path}: field 'fps' must be > 0, got {fps}")
-    episodes = require_field(header, "episodes", int, where)
-    if episodes < 0:
-        raise DatasetError(f"{path}: field 'episodes' must be >= 0, got {episodes}")
-    group_by = require_field(header, "group_by", (str, type(None)), where)
-    if group_by is not None and not group_by:
-        raise DatasetError(f"{path}: field 'group_by' must be a meta.json key or null")
+        problems.add(f"{path}: field 'actors' must give each label one of {', '.join(ACTORS)} "
+                     f"(labels: {', '.join(labels)})")
+    if not (_number(values["fps"]) and values["fps"] > 0):
+        problems.add(f"{path}: field 'fps' must be a number > 0, got {values['fps']!r}")
+        usable = False
+    if values["episodes"] < 0:
+        problems.add(f"{path}: field 'episodes' must be >= 0, got {values['episodes']}")
+    if values["group_by"] == "":
+        problems.add(f"{path}: field 'group_by' must be a meta.json key or null")
+    if not all(label in labels for label in values["may_repeat"]):
+        problems.add(f"{path}: field 'may_repeat' must list labels of the dataset, got {values['may_repeat']}")
+    pairs = values["may_overlap"]
+    if not all(isinstance(p, list) and len(p) == 2 and all(x in labels for x in p) and p[0] != p[1] for p in pairs):
+        problems.add(f"{path}: field 'may_overlap' must list pairs of two different labels, got {pairs}")
+    return usable
+
+
+def read_header(root: Path) -> dict[str, Any]:
+    """``dataset.json`` of ``root``, validated field by field (a DatasetError on the first problem)."""
+    path = Path(root) / "dataset.json"
+    header = read_json(path)
+    problems = Problems()
+    check_header(header, path, problems)
+    problems.raise_first(Path(root))
     return header
 
 
-def read_segments(path: Path, labels: list[str], actors: dict[str, str]) -> tuple[Segment, ...]:
-    """An episode's ``segments.json``, validated against the dataset's labels and actors."""
-    records = read_json(path)
+def check_segments(records: Any, header: dict[str, Any], meta: dict[str, Any] | None, path: Path,
+                   problems: Problems) -> tuple[Segment, ...]:
+    """An episode's segments, checked against the dataset's labels, actors and label rules, their
+    frames against their times, and both against the episode's duration and frame count."""
     if not isinstance(records, list):
-        raise DatasetError(f"{path}: expected a JSON list of segments")
+        problems.add(f"{path}: expected a JSON list of segments")
+        return ()
+    if not records:
+        problems.add(f"{path}: no segments (an episode shows at least one labelled event)")
+    labels, actors, fps = header["labels"], header["actors"], float(header["fps"])
+    duration = meta.get("duration_s") if meta else None
+    frames = meta.get("frames") if meta else None
     segments: list[Segment] = []
     for i, record in enumerate(records):
         where = f"{path}: segment {i}"
         if not isinstance(record, dict):
-            raise DatasetError(f"{where}: expected an object")
-        label = require_field(record, "label", str, where)
+            problems.add(f"{where}: expected an object")
+            continue
+        try:
+            label = require_field(record, "label", str, where)
+            actor = require_field(record, "actor", str, where)
+            start_s = require_field(record, "start_s", (int, float), where)
+            end_s = require_field(record, "end_s", (int, float), where)
+            start_frame = require_field(record, "start_frame", int, where)
+            end_frame = require_field(record, "end_frame", int, where)
+        except DatasetError as error:
+            problems.add(str(error))
+            continue
         if label not in labels:
-            raise DatasetError(f"{where}: field 'label' is {label!r}, not one of the dataset's labels {labels}")
-        actor = require_field(record, "actor", str, where)
-        if actor != actors[label]:
-            raise DatasetError(f"{where}: field 'actor' is {actor!r}; dataset.json says {label!r} is {actors[label]!r}")
-        start_s = float(require_field(record, "start_s", (int, float), where))
-        end_s = float(require_field(record, "end_s", (int, float), where))
-        if not (math.isfinite(start_s) and math.isfinite(end_s) and 0 <= start_s < end_s):
-            raise DatasetError(f"{where}: needs 0 <= start_s < end_s, got start_s={start_s}, end_s={end_s}")
-        start_frame = require_field(record, "start_frame", int, where)
-        end_frame = require_field(record, "end_frame", int, where)
-        if not 0 <= start_frame <= end_frame:
-            raise DatasetError(f"{where}: needs 0 <= start_frame <= end_frame, got {start_frame}, {end_frame}")
+            problems.add(f"{where}: field 'label' is {label!r}, not one of the dataset's labels {labels}")
+            continue
+        if actor != actors.get(label):
+            problems.add(f"{where}: field 'actor' is {actor!r}; dataset.json says {label!r} is {actors.get(label)!r}")
+        if not (_number(start_s) and _number(end_s) and 0 <= start_s < end_s):
+            problems.add(f"{where}: needs finite times with 0 <= start_s < end_s, got start_s={start_s}, end_s={end_s}")
+            continue
+        if _number(duration) and end_s > duration + 1e-6:
+            problems.add(f"{where}: ends at {end_s} s, after the episode's end ({duration} s, meta.json duration_s)")
+        expected = Segment.from_times(label, actor, start_s, end_s, fps)
+        if (start_frame, end_frame) != (expected.start_frame, expected.end_frame):
+            problems.add(f"{where}: frames [{start_frame}, {end_frame}) disagree with its times at {fps:g} fps "
+                         f"(expected [{expected.start_frame}, {expected.end_frame}))")
+        if isinstance(frames, int) and not isinstance(frames, bool) and end_frame > frames:
+            problems.add(f"{where}: end_frame {end_frame} is past the episode's {frames} frames")
         if segments and start_s < segments[-1].start_s:
-            raise DatasetError(f"{where}: segments must be sorted by start_s ({start_s} < {segments[-1].start_s})")
-        segments.append(Segment(label, actor, start_s, end_s, start_frame, end_frame))
+            problems.add(f"{where}: segments must be sorted by start_s ({start_s} < {segments[-1].start_s})")
+        segments.append(Segment(label, actor, float(start_s), float(end_s), start_frame, end_frame))
+    _check_label_rules(segments, header, path, problems)
     return tuple(segments)
 
 
-def read_dataset(path: str | Path, task: str | None = None) -> Dataset:
-    """Read and validate a dataset's labels and metas; ``task``, when given, must be the dataset's task.
+def _check_label_rules(segments: list[Segment], header: dict[str, Any], path: Path, problems: Problems) -> None:
+    repeatable = set(header.get("may_repeat", []))
+    overlapping = {frozenset(pair) for pair in header.get("may_overlap", []) if isinstance(pair, list)}
+    for i, a in enumerate(segments):
+        for b in segments[i + 1:]:
+            if b.start_s >= a.end_s - 1e-9:
+                continue
+            if a.label == b.label:
+                problems.add(f"{path}: two {a.label!r} segments overlap ([{a.start_s}, {a.end_s}] and "
+                             f"[{b.start_s}, {b.end_s}])")
+            elif frozenset((a.label, b.label)) not in overlapping:
+                problems.add(f"{path}: {a.label!r} [{a.start_s}, {a.end_s}] overlaps {b.label!r} "
+                             f"[{b.start_s}, {b.end_s}]; dataset.json's may_overlap does not allow it")
+    counts: dict[str, int] = {}
+    for segment in segments:
+        counts[segment.label] = counts.get(segment.label, 0) + 1
+        if counts[segment.label] == 2 and segment.label not in repeatable:
+            problems.add(f"{path}: label {segment.label!r} occurs more than once; dataset.json's may_repeat "
+                         f"allows repeats of {sorted(repeatable) or 'no label'}")
 
-    Videos are not read: learning the temporal structure needs only the labels.
+
+def read_segments(path: Path, header: dict[str, Any], meta: dict[str, Any] | None = None) -> tuple[Segment, ...]:
+    """An episode's ``segments.json``, checked (:func:`check_segments`); a DatasetError on the first problem."""
+    problems = Problems()
+    segments = check_segments(read_json(path), header, meta, Path(path), problems)
+    problems.raise_first(Path(path).parent)
+    return segments
+
+
+def check_meta(meta: Any, header: dict[str, Any], path: Path, problems: Problems) -> dict[str, Any] | None:
+    """An episode's ``meta.json``: ``duration_s`` and ``frames`` (and the group key) of the right kinds."""
+    if not isinstance(meta, dict):
+        problems.add(f"{path}: expected a JSON object")
+        return None
+    where = str(path)
+    for name, kinds in (("duration_s", (int, float)), ("frames", int)):
+        try:
+            value = require_field(meta, name, kinds, where)
+            if not (_number(value) and value >= 0):
+                problems.add(f"{where}: field '{name}' must be >= 0, got {value}")
+        except DatasetError as error:
+            problems.add(str(error))
+    if "success" in meta and not isinstance(meta["success"], bool):
+        problems.add(f"{where}: field 'success' must be true/false, got {meta['success']!r}")
+    if header.get("group_by"):
+        try:
+            require_field(meta, header["group_by"], str, where)
+        except DatasetError as error:
+            problems.add(f"{error} (dataset.json groups episodes by it)")
+    return meta
+
+
+def inspect_dataset(path: str | Path, task: str | None = None, media: str = "headers") -> tuple[Dataset | None, list[str]]:
+    """Check a whole dataset and return it (None when it cannot be read) with every problem found.
+
+    ``media`` says how far the media files are checked against ``meta.json``: ``"none"``,
+    ``"headers"`` (each video's container and frame count, the audio's rate and length, the depth
+    array's shape: milliseconds an episode) or ``"decode"`` (every video frame decoded).
     """
     root = Path(path)
+    problems = Problems()
     if not root.exists():
-        raise DatasetError(f"{root}: no such dataset directory")
+        return None, [f"{root}: no such dataset directory"]
     if not root.is_dir():
-        raise DatasetError(f"{root}: not a directory")
-    header = read_header(root)
+        return None, [f"{root}: not a directory"]
+    header_path = root / "dataset.json"
+    try:
+        header = read_json(header_path)
+    except DatasetError as error:
+        return None, [str(error)]
+    if not check_header(header, header_path, problems):
+        return None, problems.found
     if task is not None and header["task"] != task:
-        raise DatasetError(f"{root / 'dataset.json'}: this is a {header['task']!r} dataset, not {task!r}")
-    labels, actors, group_by = list(header["labels"]), dict(header["actors"]), header["group_by"]
+        problems.add(f"{header_path}: this is a {header['task']!r} dataset, not {task!r}")
+        return None, problems.found
     episode_root = root / "episodes"
     folders = sorted(p for p in episode_root.iterdir() if p.is_dir() and not p.name.startswith(".")) \
         if episode_root.is_dir() else []
     if len(folders) != header["episodes"]:
-        raise DatasetError(
-            f"{root / 'dataset.json'}: field 'episodes' says {header['episodes']}, "
-            f"but {episode_root} holds {len(folders)} episode folders"
-        )
+        problems.add(f"{header_path}: field 'episodes' says {header['episodes']}, "
+                     f"but {episode_root} holds {len(folders)} episode folders")
+    if not folders:
+        problems.add(f"{root}: the dataset has no episodes")
     episodes = []
     for folder in folders:
         if not folder.name.isdigit():
-            raise DatasetError(f"{folder}: episode folders must be named by their index (000000, 000001, ...)")
-        segments = read_segments(folder / "segments.json", labels, actors)
-        meta_path = folder / "meta.json"
-        meta = read_json(meta_path)
-        if not isinstance(meta, dict):
-            raise DatasetError(f"{meta_path}: expected a JSON object")
-        if "success" in meta:
-            require_field(meta, "success", bool, str(meta_path))
-        group = None if group_by is None else require_field(meta, group_by, str, str(meta_path))
-        episodes.append(Episode(int(folder.name), folder, segments, meta, group))
-    if not episodes:
-        raise DatasetError(f"{root}: the dataset has no episodes")
-    return Dataset(root, header["task"], tuple(labels), actors, float(header["fps"]), group_by,
-                   tuple(episodes), header)
+            problems.add(f"{folder}: episode folders must be named by their index (000000, 000001, ...)")
+            continue
+        try:
+            meta = check_meta(read_json(folder / "meta.json"), header, folder / "meta.json", problems)
+            records = read_json(folder / "segments.json")
+        except DatasetError as error:
+            problems.add(str(error))
+            continue
+        segments = check_segments(records, header, meta, folder / "segments.json", problems)
+        if meta is None:
+            continue
+        if media != "none":
+            from formats.media import check_media
+
+            check_media(folder, header, meta, problems.add, decode=media == "decode")
+        group_by = header["group_by"]
+        group = meta.get(group_by) if group_by else None
+        episodes.append(Episode(int(folder.name), folder, segments, meta, group if isinstance(group, str) else None))
+    dataset = Dataset(root, header["task"], tuple(header["labels"]), dict(header["actors"]), float(header["fps"]),
+                      header["group_by"], tuple(episodes), header)
+    return dataset, problems.found
+
+
+def read_dataset(path: str | Path, task: str | None = None, media: str = "headers") -> Dataset:
+    """Read and validate a dataset (:func:`inspect_dataset`); ``task``, when given, must be the
+    dataset's task. A DatasetError names the first problem and how many more there are."""
+    dataset, found = inspect_dataset(path, task, media)
+    problems = Problems()
+    problems.found = found
+    problems.raise_first(Path(path))
+    assert dataset is not None
+    return dataset

@@ -212,6 +212,76 @@ def episode_table(episodes: Sequence[Episode], stats: TemporalStatistics, pairs:
     return table, state_names
 
 
+def check_itbn_json(data: Any, source: str) -> list[str]:
+    """Every problem of a saved ITBN (the ``itbn`` object of ``model.json``): edges between known
+    events and without a cycle, tables whose variables and parents are known and whose columns are
+    probabilities summing to 1."""
+    if not isinstance(data, dict) or not isinstance(data.get("statistics"), dict):
+        return [f"{source}: field 'itbn' must be an object with 'statistics', 'edges' and 'cpds'"]
+    events = data["statistics"].get("events")
+    if not isinstance(events, list) or not all(isinstance(e, str) for e in events):
+        return [f"{source}: field 'itbn.statistics.events' must be a list of event names"]
+    problems = []
+    edges = data.get("edges")
+    if not isinstance(edges, list) or not all(isinstance(e, list) and len(e) == 2 for e in edges):
+        return [f"{source}: field 'itbn.edges' must be a list of [from, to] pairs"]
+    for x, y in edges:
+        if x not in events or y not in events:
+            problems.append(f"{source}: field 'itbn.edges' has {x!r} -> {y!r}, and {x if x not in events else y!r} "
+                            f"is not an event (events: {', '.join(events)})")
+    children: dict[str, list[str]] = defaultdict(list)
+    for x, y in edges:
+        children[x].append(y)
+    cycle = _find_cycle(events, children)
+    if cycle:
+        problems.append(f"{source}: field 'itbn.edges' has a cycle {' -> '.join(cycle)}; a Bayesian network has none")
+    cpds = data.get("cpds")
+    if not isinstance(cpds, list):
+        return problems + [f"{source}: field 'itbn.cpds' must be a list of tables"]
+    for i, record in enumerate(cpds):
+        where = f"{source}: field 'itbn.cpds[{i}]'"
+        if not isinstance(record, dict) or not isinstance(record.get("variable"), str):
+            problems.append(f"{where} must be an object with a 'variable'")
+            continue
+        try:
+            values = np.asarray(record["values"], dtype=float)
+        except (KeyError, TypeError, ValueError):
+            problems.append(f"{where} ({record['variable']}): 'values' must be a table of numbers")
+            continue
+        if values.ndim != 2 or not np.all(np.isfinite(values)) or np.any(values < 0) or np.any(values > 1) \
+                or not np.allclose(values.sum(axis=0), 1.0, atol=1e-6):
+            problems.append(f"{where} ({record['variable']}): each column of 'values' must hold probabilities "
+                            "summing to 1")
+    return problems
+
+
+def _find_cycle(nodes: Sequence[str], children: dict[str, list[str]]) -> list[str]:
+    """A cycle of the directed graph, as a closed path of nodes, or [] (depth-first search)."""
+    state: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(node: str) -> list[str]:
+        state[node] = 1
+        path.append(node)
+        for child in children.get(node, []):
+            if state.get(child) == 1:
+                return path[path.index(child):] + [child]
+            if child not in state:
+                found = visit(child)
+                if found:
+                    return found
+        state[node] = 2
+        path.pop()
+        return []
+
+    for node in list(nodes) + [n for n in children if n not in nodes]:
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return []
+
+
 def needs_null_sessions(stats: "TemporalStatistics", mode: str) -> bool:
     """Whether the structure search needs null sessions: ``always``, ``never``, or (``auto``) when
     every event occurs in every demonstration, so that the data alone shows no absence at all."""
@@ -432,6 +502,9 @@ class Itbn:
 
     @classmethod
     def from_json(cls, data: dict[str, Any], source: str = "model") -> "Itbn":
+        problems = check_itbn_json(data, source)
+        if problems:
+            raise ModelError(problems[0])
         try:
             stats = TemporalStatistics.from_json(data["statistics"])
             edges = [(str(x), str(y)) for x, y in data["edges"]]

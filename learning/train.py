@@ -13,6 +13,8 @@ installed, and ``structure.txt``. No pickle.
 
 from __future__ import annotations
 
+import os
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -50,16 +52,67 @@ def training_data(dataset, test_fraction: float, split_seed: int, data_dir: Path
 
 def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: Any | None = None,
                 report: Callable[[str], None] | None = None, policy: str = DEFAULT_POLICY) -> Path:
-    """Learn a ``policy`` (default the ITBN-RM) from the training groups of ``data_dir``; save it in ``out_dir``."""
+    """Learn a ``policy`` (default the ITBN-RM) from the training groups of ``data_dir``; save it in ``out_dir``.
+
+    The policy is trained into a fresh hidden folder beside ``out_dir``, which replaces ``out_dir``
+    as a whole only when training succeeded: a retrained model keeps nothing of the old one (no
+    stale ``eval-*/metrics.json``), and a failed training leaves the old model as it was. Since the
+    old folder is deleted, ``out_dir`` must be absent, an empty folder or a model folder (one with
+    ``config.json``); anything else is refused, so that ``--out ~/Documents`` never deletes a
+    user's files.
+    """
     cls = policy_class(policy)
     config = config if config is not None else cls.default_config()
     dataset = load_dataset(data_dir, task)
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a directory")
+    _check_replaceable(out)
     data = training_data(dataset, config.test_fraction, config.split_seed, Path(data_dir))
     if report is not None:
         failed = data.info["failed_episodes_left_out"]
         report(f"{task}: training on {len(data.train)} episodes" +
                (f"; {failed} failed demonstration(s) left out" if failed else "; no failed demonstrations"))
-    return cls.train(data, out, config, report)
+    # Resolved, so that a link named by --out stays (the folder it points to is replaced) and `.` has a name.
+    target = out.resolve()
+    staging = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    shutil.rmtree(staging, ignore_errors=True)  # left by a killed run that had this process id
+    try:
+        staging.mkdir(parents=True)
+    except OSError as error:
+        raise UserError(f"{out}: cannot write a model there ({error.strerror or error})") from None
+    # The policy reports the files it wrote; the user is shown where they will be, not the staging folder.
+    shown = None if report is None else (lambda line: report(line.replace(str(staging), str(out))))
+    try:
+        cls.train(data, staging, config, shown)
+        _replace_folder(staging, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)  # gone already when the model took its place
+    return out
+
+
+def _check_replaceable(out: Path) -> None:
+    """Refuse an ``out_dir`` whose replacement would delete something other than a model."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise UserError(f"{out}: exists and is not a directory")
+    if not (out / "config.json").is_file() and any(out.iterdir()):
+        raise UserError(f"{out}: a non-empty folder that is not a model (no config.json); training replaces "
+                        "--out as a whole, so name a new or empty folder or an existing model")
+
+
+def _replace_folder(new: Path, out: Path) -> None:
+    """Put the folder ``new`` at ``out``, deleting the folder that was there."""
+    if not out.exists():
+        os.replace(new, out)
+        return
+    old = out.with_name(f".{out.name}.old-{os.getpid()}")
+    shutil.rmtree(old, ignore_errors=True)
+    # Two renames are not one atomic step: were the process killed between them, ``out`` would be
+    # missing and the old model would lie in ``old``, whole.
+    os.replace(out, old)
+    try:
+        os.replace(new, out)
+    except BaseException:
+        os.replace(old, out)
+        raise
+    shutil.rmtree(old)

@@ -7,15 +7,25 @@ Each episode is written into a hidden temporary folder and renamed into place wh
 so an interrupted run leaves no half episode and a rerun generates only what is missing.
 Episode ``i`` draws all its randomness from ``SeedSequence(seed).spawn(episodes)[i]``, so the
 dataset is the same whatever the number of worker processes.
+
+A run survives being killed (:mod:`formats.locking`): it holds ``OUT/.lock`` while it writes, so a
+second run into the same folder is refused; its workers die with it; the next run removes the
+temporaries a dead one left.
+
+One folder holds one dataset: ``dataset.json`` is written before the first episode, and a rerun
+into the folder must ask for the same dataset, every field of ``dataset.json`` alike (the
+number of episodes too: a task may plan its episodes from their count, as the greeting's study
+balances each participant's sessions). A rerun with the same arguments completes an interrupted
+run; any other is refused with the fields that differ, rather than make a dataset that no
+single run would have made.
 """
 
 from __future__ import annotations
 
+import errno
 import json
-import multiprocessing
 import os
 import shutil
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Callable
 
@@ -25,6 +35,8 @@ from tqdm import tqdm
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment, episode_dir
 from formats.errors import UserError
+from formats.jsonfile import read_json_object
+from formats.locking import output_lock, remove_temporaries, run_each
 
 __all__ = ["DatasetHeader", "Segment", "EpisodeFn", "episode_dir", "episode_seeds", "generate", "write_json_atomic"]
 
@@ -44,63 +56,83 @@ def _run_one(fn: EpisodeFn, root: Path, index: int, seed_seq: np.random.SeedSequ
     tmp.mkdir(parents=True)
     meta = fn(index, seed_seq, tmp)
     write_json_atomic(tmp / "meta.json", meta)
-    os.replace(tmp, final)
+    _move_into_place(tmp, final)
     return meta
+
+
+def _move_into_place(tmp: Path, final: Path) -> None:
+    """Rename the finished episode folder ``tmp`` to ``final``, keeping a finished twin found there.
+
+    A twin is the same episode finished by another process (a worker of a killed run, in the
+    moment before it died): the same seed gives the same bytes, so either copy will do.
+    """
+    try:
+        os.replace(tmp, final)
+    except OSError as exc:
+        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+            raise
+        if (final / "meta.json").exists():
+            shutil.rmtree(tmp)
+        else:  # without meta.json (written last) the folder is no episode
+            shutil.rmtree(final)
+            os.replace(tmp, final)
+
+
+def _claim(root: Path, header: DatasetHeader) -> None:
+    """Write ``dataset.json``, or check that the one there asks for the same dataset."""
+    wanted = json.loads(json.dumps(header.to_json()))  # as it reads back: tuples become lists
+    path = root / "dataset.json"
+    if not path.exists():
+        write_json_atomic(path, wanted)
+        return
+    there = read_json_object(path)
+    keys = list(wanted) + [k for k in there if k not in wanted]
+    diff = [f"{k} {_brief(there.get(k))} (asked {_brief(wanted.get(k))})" for k in keys if there.get(k) != wanted.get(k)]
+    if diff:
+        raise UserError(f"{path} was made with other settings: {'; '.join(diff)}; rerun with those settings "
+                        "to complete it, or choose another --out")
+
+
+def _brief(value: Any, limit: int = 40) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def generate(header: DatasetHeader, out: str | Path, episode_fn: EpisodeFn, workers: int = 1,
              progress: bool = True) -> list[dict[str, Any]]:
     """Write the dataset at ``out``, generating only the episodes that are not there yet.
 
-    An existing ``dataset.json`` must agree with ``header`` (same task, seed, image size...);
-    otherwise this raises UserError rather than mix two datasets in one folder.
+    An existing ``dataset.json`` must be the one ``header`` would write (see the module
+    docstring); otherwise this raises UserError rather than mix two datasets in one folder.
+    Another run writing into ``out`` is a UserError too.
     """
     root = Path(out)
     if workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}")
-    (root / "episodes").mkdir(parents=True, exist_ok=True)
-    header_json = json.loads(json.dumps(header.to_json()))  # as it reads back: tuples become lists
-    existing = root / "dataset.json"
-    if existing.exists():
-        old = json.loads(existing.read_text())
-        keys = [k for k in header_json if k not in ("episodes", "generator")]
-        diff = [k for k in keys if old.get(k) != header_json[k]]
-        if diff:
-            raise UserError(f"{existing} was made with other settings ({', '.join(diff)} differ); "
-                             "choose another --out or remove it")
-        header_json["episodes"] = max(header.episodes, int(old.get("episodes", 0)))
-    write_json_atomic(existing, header_json)
-    # A temporary folder left by an interrupted run is never a finished episode.
-    for stale in (root / "episodes").glob(".*.tmp"):
-        shutil.rmtree(stale, ignore_errors=True)
+    with output_lock(root):
+        (root / "episodes").mkdir(exist_ok=True)
+        remove_temporaries(root, root / "episodes", root / ".rerun")
+        _claim(root, header)
 
-    seeds = episode_seeds(header.seed, header.episodes)
-    todo = [i for i in range(header.episodes) if not (episode_dir(root, i) / "meta.json").exists()]
-    metas: dict[int, dict[str, Any]] = {}
-    bar = tqdm(total=header.episodes, initial=header.episodes - len(todo), unit="episode",
-               desc=f"generate {header.task}", disable=not progress)
-    frames = 0
+        seeds = episode_seeds(header.seed, header.episodes)
+        todo = [i for i in range(header.episodes) if not (episode_dir(root, i) / "meta.json").exists()]
+        metas: dict[int, dict[str, Any]] = {}
+        bar = tqdm(total=header.episodes, initial=header.episodes - len(todo), unit="episode",
+                   desc=f"generate {header.task}", disable=not progress)
+        frames = 0
 
-    def finished(index: int, meta: dict[str, Any]) -> None:
-        nonlocal frames
-        metas[index] = meta
-        frames += int(meta.get("frames", 0))
-        bar.set_postfix(frames=frames)
-        bar.update()
+        def finished(index: int, meta: dict[str, Any]) -> None:
+            nonlocal frames
+            metas[index] = meta
+            frames += int(meta.get("frames", 0))
+            bar.set_postfix(frames=frames)
+            bar.update()
 
-    try:
-        if workers == 1:
-            for i in todo:
-                finished(i, _run_one(episode_fn, root, i, seeds[i]))
-        else:
-            # spawn, not fork: a forked child would share the parent's OpenGL context.
-            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-                futures = {pool.submit(_run_one, episode_fn, root, i, seeds[i]): i for i in todo}
-                for future in as_completed(futures):
-                    finished(futures[future], future.result())
-    finally:
-        bar.close()
-    for i in range(header.episodes):
-        if i not in metas:
-            metas[i] = json.loads((episode_dir(root, i) / "meta.json").read_text())
+        try:
+            run_each(_run_one, {i: (episode_fn, root, i, seeds[i]) for i in todo}, workers, finished)
+        finally:
+            bar.close()
+        for i in range(header.episodes):
+            if i not in metas:
+                metas[i] = json.loads((episode_dir(root, i) / "meta.json").read_text())
     return [metas[i] for i in range(header.episodes)]

@@ -9,11 +9,14 @@ one), an unknown event, an unreadable time.
 
 from __future__ import annotations
 
-import json
+import math
+import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from formats.atomic import write_json_atomic, write_text_atomic
-from formats.dataset import Segment, read_header
+from formats.dataset import Problems, Segment, check_segments, read_header, read_json, read_segments
 from formats.errors import UserError
 
 TRLFD_FILE = "labels.trlfd.txt"
@@ -50,8 +53,8 @@ def parse_trlfd(text: str, labels: dict[str, str], fps: float, source: str = "<l
             time = float(fields[1])
         except ValueError:
             raise LabelError(f"{where}: {fields[1]!r} is not a time in seconds") from None
-        if time < 0:
-            raise LabelError(f"{where}: negative time {time}")
+        if not math.isfinite(time) or time < 0:
+            raise LabelError(f"{where}: {fields[1]!r} is not a time in seconds >= 0")
         if kind == "s":
             if event in open_starts:
                 raise LabelError(f"{where}: {event} starts again before its start at line "
@@ -78,30 +81,69 @@ def _dataset(root: Path) -> dict:
     return read_header(root)
 
 
+def _replace_all(contents: list[tuple[Path, Any]], write: Callable[[Path, Any], Path]) -> list[Path]:
+    """Write every ``(path, content)`` with ``write`` (an atomic writer), or none of them.
+
+    Each file is first written under a hidden ``.NAME.new`` beside its target; only when all are
+    written are they renamed into place. A write that fails removes the ones written and changes
+    nothing.
+    """
+    for path, _ in contents:
+        if path.exists() and not path.is_file():
+            raise UserError(f"{path}: exists and is not a file; nothing was written")
+    staged: list[Path] = []
+    try:
+        for path, content in contents:
+            staged.append(write(path.with_name(f".{path.name}.new"), content))
+    except BaseException as exc:
+        for temporary in staged:
+            temporary.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise UserError(f"{path}: cannot write it ({exc.strerror or exc}); nothing was written") from exc
+        raise
+    # Renames of different files cannot be made one atomic step: were the process killed between
+    # two of them, some targets would hold the new content, the others the old beside their
+    # ``.NAME.new``. Every write that can fail for want of space or permission is done by now.
+    for temporary, (path, _) in zip(staged, contents):
+        os.replace(temporary, path)
+    return [path for path, _ in contents]
+
+
 def export_trlfd(root: str | Path) -> list[Path]:
-    """Write each episode's ``labels.trlfd.txt`` beside its ``segments.json``."""
+    """Write each episode's ``labels.trlfd.txt`` beside its ``segments.json``.
+
+    Every ``segments.json`` is read and checked before any label file is written, so one missing
+    or malformed file writes nothing.
+    """
     root = Path(root)
-    _dataset(root)
-    written = []
-    for episode in sorted(p for p in (root / "episodes").iterdir() if p.is_dir() and not p.name.startswith(".")):
-        segments = json.loads((episode / "segments.json").read_text())
-        written.append(write_text_atomic(episode / TRLFD_FILE, to_trlfd(segments)))
-    return written
+    header = _dataset(root)
+    episodes = sorted(p for p in (root / "episodes").iterdir() if p.is_dir() and not p.name.startswith("."))
+    texts = [(ep / TRLFD_FILE, to_trlfd([s.to_json() for s in read_segments(ep / "segments.json", header)]))
+             for ep in episodes]
+    return _replace_all(texts, write_text_atomic)
 
 
 def import_trlfd(root: str | Path) -> list[Path]:
     """Read each episode's ``labels.trlfd.txt`` and write its ``segments.json`` from it.
 
-    Every file is checked before any ``segments.json`` is replaced, so one bad file changes
-    nothing.
+    Every file is checked before any ``segments.json`` is replaced, and all are replaced or none
+    (see :func:`_replace_all`), so one bad file or one failed write changes nothing.
     """
     root = Path(root)
     header = _dataset(root)
     episodes = sorted(p for p in (root / "episodes").iterdir() if (p / TRLFD_FILE).is_file())
     if not episodes:
         raise UserError(f"no {TRLFD_FILE} files under {root / 'episodes'}")
-    parsed = [(ep, parse_trlfd((ep / TRLFD_FILE).read_text(), header["actors"], header["fps"], str(ep / TRLFD_FILE)))
-              for ep in episodes]
-    for episode, segments in parsed:
-        write_json_atomic(episode / "segments.json", [s.to_json() for s in segments])
-    return [ep / "segments.json" for ep, _ in parsed]
+    records = []
+    for episode in episodes:
+        source = episode / TRLFD_FILE
+        segments = [s.to_json() for s in parse_trlfd(source.read_text(), header["actors"], header["fps"], str(source))]
+        # The labels a person typed must keep the dataset's rules, as generated ones do: no overlap
+        # the task forbids, no repeat it forbids, nothing past the episode's end.
+        problems = Problems()
+        meta = read_json(episode / "meta.json") if (episode / "meta.json").is_file() else None
+        check_segments(segments, header, meta if isinstance(meta, dict) else None, source, problems)
+        if problems:
+            raise LabelError(problems.found[0])
+        records.append((episode / "segments.json", segments))
+    return _replace_all(records, write_json_atomic)

@@ -67,6 +67,7 @@ def write_greeting_dataset(root: Path, participants: int = 6, sessions: int = 18
             index += 1
     header = DatasetHeader(task="greeting", labels=tuple(LABELS), actors=ACTORS, fps=FPS, width=640, height=480,
                            cameras=("head_camera",), render_preset="fast", seed=seed, episodes=index,
-                           group_by="participant", extra={"generator": "tests.greeting_segments"})
+                           group_by="participant", may_repeat=("prompt",),
+                           may_overlap=tuple(("response", a) for a in ("sd", "prompt", "reward", "abort")), extra={"generator": "tests.greeting_segments"})
     (root / "dataset.json").write_text(json.dumps(header.to_json()))
     return root

@@ -133,7 +133,7 @@ def generate_reach(out: str | Path, episodes: int, seed: int = 0, workers: int =
                    width: int = 64, height: int = 64, preset: str = "fast", progress: bool = True) -> list[dict]:
     header = DatasetHeader(task=NAME, labels=SUBTASKS, actors={s: "robot" for s in SUBTASKS}, fps=fps,
                            width=width, height=height, cameras=("top",), render_preset=preset, seed=seed,
-                           episodes=episodes)
+                           episodes=episodes)  # each target once, one at a time
     return generate(header, out, ReachEpisode(width, height, fps), workers=workers, progress=progress)
 
 

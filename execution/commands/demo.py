@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from execution.commands.arguments import non_negative_int, output_dir, positive_int
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -16,9 +18,9 @@ def register(subparsers) -> None:
             "MP4s into --out."
         ),
     )
-    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of everything (default 0)")
-    parser.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    parser.add_argument("--out", type=output_dir, default=Path("out/demo"), help="output folder (default out/demo)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of everything (default 0)")
+    parser.add_argument("--workers", type=positive_int, default=2, help="parallel processes (default 2)")
     parser.set_defaults(func=run)
 
 

@@ -3,19 +3,20 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from execution.commands.arguments import non_negative_int, output_dir, positive_int
 
 
 def _common(parser: argparse.ArgumentParser, fps: int, width: int, height: int) -> None:
-    parser.add_argument("--episodes", type=int, required=True, help="number of episodes (sessions) to make")
-    parser.add_argument("--out", type=Path, required=True,
+    parser.add_argument("--episodes", type=positive_int, required=True, help="number of episodes (sessions) to make")
+    parser.add_argument("--out", type=output_dir, required=True,
                         help="dataset folder; a rerun into the same folder completes an interrupted one")
-    parser.add_argument("--seed", type=int, default=0, help="the seed of the whole dataset (default 0)")
-    parser.add_argument("--workers", type=int, default=1,
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="the seed of the whole dataset (default 0)")
+    parser.add_argument("--workers", type=positive_int, default=1,
                         help="parallel processes; the dataset is the same for any number (default 1)")
-    parser.add_argument("--fps", type=int, default=fps, help=f"video frame rate (default {fps})")
-    parser.add_argument("--width", type=int, default=width, help=f"video width (default {width})")
-    parser.add_argument("--height", type=int, default=height, help=f"video height (default {height})")
+    parser.add_argument("--fps", type=positive_int, default=fps, help=f"video frame rate (default {fps})")
+    parser.add_argument("--width", type=positive_int, default=width, help=f"video width (default {width})")
+    parser.add_argument("--height", type=positive_int, default=height, help=f"video height (default {height})")
     parser.add_argument("--preset", choices=("fast", "full"), default="fast",
                         help="rendering look; recorded in dataset.json (default fast)")
 

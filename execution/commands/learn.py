@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from execution.commands.arguments import non_negative_int, output_dir
+
 
 def register(subparsers) -> None:
     from learning.evaluate import OBSERVATION_MODES
@@ -22,7 +24,7 @@ def register(subparsers) -> None:
     train.add_argument("--policy", choices=sorted(POLICY_CLASSES), default=DEFAULT_POLICY,
                        help=f"the kind of policy to learn (default {DEFAULT_POLICY}: TR-LfD's ITBN-RM)")
     train.add_argument("--data", type=Path, required=True, help="the dataset directory (with dataset.json)")
-    train.add_argument("--out", type=Path, required=True, help="the model directory to write")
+    train.add_argument("--out", type=output_dir, required=True, help="the model directory to write")
     train.add_argument("--estimator", choices=("mle", "bdeu"), default=None,
                        help="parameter estimator: maximum likelihood or a BDeu prior (default: the config's, mle)")
     train.add_argument("--config", type=Path, default=None,
@@ -45,12 +47,12 @@ def register(subparsers) -> None:
     evaluate.add_argument("--confusion", type=Path, default=None,
                           help="JSON confusion matrix {true: {observed: p}} over ROBOT, HUMAN, NULL for noisy "
                                "observations (default: about 5%% of windows wrong)")
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the noisy observations (default 0)")
+    evaluate.add_argument("--seed", type=non_negative_int, default=0, help="seed of the noisy observations (default 0)")
     evaluate.add_argument("--split", choices=("test", "all"), default="test",
                           help="test: the participants the model held out; all: every episode (default test)")
     evaluate.add_argument("--inference", choices=("fast", "pgmpy"), default="fast",
                           help="compiled tables or pgmpy's variable elimination (default fast)")
-    evaluate.add_argument("--out", type=Path, default=None,
+    evaluate.add_argument("--out", type=output_dir, default=None,
                           help="where to write metrics.json (default MODEL/eval-<observations>)")
     evaluate.set_defaults(func=run_evaluate)
 

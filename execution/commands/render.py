@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from execution.commands.arguments import non_negative_int, positive_int
+
 
 
 def register(subparsers) -> None:
@@ -22,10 +24,10 @@ def register(subparsers) -> None:
         help="a camera of the scene (tea: demo, overhead; greeting: head_camera, side); "
         "default: the scene's demonstration camera",
     )
-    parser.add_argument("--width", type=int, default=640, help="image width in pixels (default 640)")
-    parser.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
+    parser.add_argument("--width", type=positive_int, default=640, help="image width in pixels (default 640)")
+    parser.add_argument("--height", type=positive_int, default=480, help="image height in pixels (default 480)")
     parser.add_argument(
-        "--seed", type=int, default=None,
+        "--seed", type=non_negative_int, default=None,
         help="randomise object placement, lighting and appearance with this seed (default: nominal scene)",
     )
     parser.add_argument(

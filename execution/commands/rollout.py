@@ -5,14 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from execution.commands.arguments import non_negative_int, output_dir, positive_int
+
 
 def _common(parser: argparse.ArgumentParser, width: int, height: int, observers: tuple[str, ...]) -> None:
     parser.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
-    parser.add_argument("--episodes", type=int, required=True, help="number of rollouts")
-    parser.add_argument("--out", type=Path, required=True, help="folder for eval_info.json (and videos); a rerun into the same folder "
+    parser.add_argument("--episodes", type=positive_int, required=True, help="number of rollouts")
+    parser.add_argument("--out", type=output_dir, required=True, help="folder for eval_info.json (and videos); a rerun into the same folder "
                              "completes an interrupted one")
-    parser.add_argument("--seed", type=int, default=0, help="the seed of all rollouts (default 0)")
-    parser.add_argument("--workers", type=int, default=1,
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="the seed of all rollouts (default 0)")
+    parser.add_argument("--workers", type=positive_int, default=1,
                         help="parallel processes; the results are the same for any number (default 1)")
     parser.add_argument("--observer", choices=observers, default="oracle",
                         help="what classifies each window: oracle and noisy read the simulator's ground truth "
@@ -25,8 +27,8 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int, observers:
     parser.add_argument("--rerun", type=Path, metavar="PATH.rrd",
                         help="record camera, observations, the policy's decisions and state to a .rrd file")
     parser.add_argument("--video", action="store_true", help="write each episode's camera to OUT/videos/")
-    parser.add_argument("--width", type=int, default=width, help=f"camera width (default {width})")
-    parser.add_argument("--height", type=int, default=height, help=f"camera height (default {height})")
+    parser.add_argument("--width", type=positive_int, default=width, help=f"camera width (default {width})")
+    parser.add_argument("--height", type=positive_int, default=height, help=f"camera height (default {height})")
     parser.add_argument("--preset", choices=("fast", "full"), default="fast", help="rendering look (default fast)")
     parser.add_argument("--no-render", dest="render", action="store_false",
                         help="do not film the camera: faster; the oracle and noisy observers read the "

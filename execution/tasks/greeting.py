@@ -26,6 +26,7 @@ import numpy as np
 from learning.perception.window import PerceptionWindow
 from learning.policies.pretrained import Policy
 from execution.blueprints import RolloutRecorder
+from execution.commands.arguments import non_negative_int, positive_int
 from execution.perception_env import WAIT, PerceptionEnv
 from execution.observers import GroundTruth, TruthEvent
 from execution.runtime import EpisodeHook, FrameWindows, ObserverSpec, episode_record, run_episode
@@ -302,9 +303,9 @@ class GreetingRuntime(TaskRuntime):
     env_max_episode_steps = 100
 
     def add_generate_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--participants", type=int, required=True,
+        parser.add_argument("--participants", type=positive_int, required=True,
                             help="number of simulated participant identities; sessions are spread over them")
-        parser.add_argument("--max-prompts", type=int, default=1, help="prompts before the robot aborts (default 1)")
+        parser.add_argument("--max-prompts", type=non_negative_int, default=1, help="prompts before the robot aborts (default 1)")
         parser.add_argument("--compliant-share", type=float, default=12 / 18,
                             help="share of each participant's sessions that respond (default 12/18, the study's)")
 

@@ -22,6 +22,7 @@ import numpy as np
 from learning.perception.window import PerceptionWindow
 from learning.policies.pretrained import Policy
 from execution.blueprints import RolloutRecorder
+from execution.commands.arguments import positive_int
 from execution.perception_env import WAIT, PerceptionEnv
 from execution.observers import GroundTruth, TruthEvent
 from execution.runtime import EpisodeHook, FrameWindows, ObserverSpec, episode_record, run_episode
@@ -243,8 +244,8 @@ class TeaRuntime(TaskRuntime):
     def add_generate_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("--order", choices=("canonical", "varied"), default="canonical",
                             help="canonical: the canonical sub-task order; varied: any order the task allows")
-        parser.add_argument("--demonstrators", type=int, default=4, help="number of demonstrators (default 4)")
-        parser.add_argument("--subtasks", type=int, default=len(SUBTASKS),
+        parser.add_argument("--demonstrators", type=positive_int, default=4, help="number of demonstrators (default 4)")
+        parser.add_argument("--subtasks", type=positive_int, default=len(SUBTASKS),
                             help="perform only the first N sub-tasks of each order, for quick looks (default 7: all)")
         parser.add_argument("--depth", action="store_true", help="also write depth.npz (millimetres, uint16)")
         parser.add_argument("--rerun", type=Path, metavar="PATH.rrd",

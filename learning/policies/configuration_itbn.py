@@ -20,6 +20,11 @@ from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
 __all__ = ["ItbnConfig", "OBSERVATION_CLASSES", "paper_like_confusion", "validate_confusion"]
 
 
+# The JSON kinds of the dataclass's field types (a bool is never a number here).
+_FIELD_KINDS: dict[str, type | tuple[type, ...]] = {"int": int, "float": (int, float), "str": str, "dict": dict}
+_KIND_NAMES = {int: "an integer", (int, float): "a number", str: "a string", dict: "an object"}
+
+
 @dataclass
 class ItbnConfig:
     """Every hyper-parameter of learning the ITBN and of running its policy."""
@@ -100,10 +105,14 @@ class ItbnConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "config") -> "ItbnConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
         if unknown:
             raise ModelError(f"{source}: unknown field(s) {', '.join(unknown)}")
+        for name, value in data.items():
+            expected = _FIELD_KINDS[str(known[name].type).split("[")[0]]
+            if isinstance(value, bool) or not isinstance(value, expected):
+                raise ModelError(f"{source}: field '{name}' must be {_KIND_NAMES[expected]}, got {value!r}")
         try:
             return cls(**data)
         except (TypeError, ValueError) as exc:

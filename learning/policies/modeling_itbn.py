@@ -14,7 +14,8 @@ Algorithm 1 as implemented here, one observation window at a time (``ItbnPolicy.
    observation. A lone spurious HUMAN window only holds the robot back for one window.
 3. When the robot is idle, no person is seen, and the wait w after a_{t-1} has passed, the robot's
    turn comes: the open robot event with the highest posterior given a ROBOT observation, if it
-   reaches the threshold, is performed now. Otherwise the robot keeps waiting.
+   reaches the threshold, is performed now (ours: among equal posteriors, the one the
+   demonstrators most often performed next). Otherwise the robot keeps waiting.
 4. A terminal node ends the session.
 
 Waits are learned: the wait after an event is a quantile of the demonstrators' gaps between that
@@ -27,6 +28,7 @@ that always came before it may still be open.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import shutil
 import subprocess
@@ -44,7 +46,7 @@ from formats.errors import ModelError
 from formats.jsonfile import read_json_object
 from learning.dataset import Episode, episode_events, event_label
 from learning.intervals import inverse, nearest_relation, relation
-from learning.itbn import Itbn, relation_node
+from learning.itbn import Itbn, check_itbn_json, relation_node
 from learning.itbn_inference import make_inference
 from learning.perception.labels import HUMAN, NULL, ROBOT, WindowSpec
 from learning.policies.configuration_itbn import ItbnConfig
@@ -166,6 +168,10 @@ class ItbnReasoningModel:
         if data.get("version") != MODEL_VERSION:
             raise ModelError(f"{path}: field 'version' is {data.get('version')!r}; this reader knows {MODEL_VERSION}")
         config = ItbnConfig.load(model_dir / "config.json")
+        problems = check_model_json(data, str(path))
+        if problems:
+            more = f" (and {len(problems) - 1} more: tlfd validate {model_dir})" if len(problems) > 1 else ""
+            raise ModelError(problems[0] + more)
         try:
             return cls(
                 task=str(data["task"]), itbn=Itbn.from_json(data["itbn"], source=str(path)),
@@ -176,6 +182,35 @@ class ItbnReasoningModel:
             )
         except KeyError as exc:
             raise ModelError(f"{path}: missing field {exc}") from None
+
+
+def check_model_json(data: dict[str, Any], source: str) -> list[str]:
+    """Every problem of an ITBN-RM's ``model.json``: its fields, its waits and durations, its
+    nodes, and its network (:func:`learning.itbn.check_itbn_json`), each naming the field."""
+    problems = []
+    for name, kind in (("task", str), ("start_nodes", list), ("terminal_nodes", list), ("waits_s", dict),
+                       ("durations_s", dict), ("itbn", dict)):
+        if not isinstance(data.get(name), kind):
+            kind_name = {list: "a list", dict: "an object", str: "a string"}[kind]
+            problems.append(f"{source}: field '{name}' is missing or not {kind_name}")
+    if problems:
+        return problems
+    problems += check_itbn_json(data["itbn"], source)
+    statistics = data["itbn"].get("statistics")
+    events = statistics.get("events", []) if isinstance(statistics, dict) else []
+    for name in ("waits_s", "durations_s"):
+        for event, value in data[name].items():
+            if event not in events:
+                problems.append(f"{source}: field '{name}' names {event!r}, not an event of the network")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value < 0:
+                problems.append(f"{source}: field '{name}' of {event!r} must be a number >= 0 (seconds), "
+                                f"got {value!r}")
+    for name in ("start_nodes", "terminal_nodes"):
+        unknown = [e for e in data[name] if e not in events]
+        if unknown:
+            problems.append(f"{source}: field '{name}' names {unknown}, not events of the network")
+    return problems
 
 
 def format_state(t: float, state: ReasoningState, wait_left_s: float | None) -> str:
@@ -242,6 +277,24 @@ class ItbnPolicy(Policy):
     @classmethod
     def from_pretrained(cls, model_dir: Path, inference: str = "fast", action_end: str = "observed") -> "ItbnPolicy":
         return cls(ItbnReasoningModel.load(Path(model_dir)), inference=inference, action_end=action_end)
+
+    @classmethod
+    def check(cls, model_dir: Path) -> list[str]:
+        """Every problem of ``model.json`` (fields, waits, nodes, network) and of ``config.json``."""
+        model_dir = Path(model_dir)
+        problems = []
+        try:
+            ItbnConfig.load(model_dir / "config.json")
+        except ModelError as error:
+            problems.append(str(error))
+        try:
+            data = read_json_object(model_dir / "model.json", ModelError)
+        except ModelError as error:
+            return problems + [str(error)]
+        found = check_model_json(data, str(model_dir / "model.json"))
+        if not problems and not found:
+            found = super().check(model_dir)  # what only loading finds (pgmpy's own model check)
+        return problems + found
 
     @classmethod
     def default_config(cls) -> ItbnConfig:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+from formats.errors import UserError
 from learning.dataset import Dataset, Episode
 from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
 from learning.perception.window import PerceptionWindow
@@ -141,6 +142,16 @@ class Policy(ABC):
     @abstractmethod
     def from_pretrained(cls, model_dir: Path, **kwargs: Any) -> "Policy":
         """Load the policy saved in ``model_dir``; ``kwargs`` are run-time options (``action_end``)."""
+
+    @classmethod
+    def check(cls, model_dir: Path) -> list[str]:
+        """Every problem of the model saved in ``model_dir`` (empty when it loads and is valid);
+        a policy with a schema of its own lists all of them, not only the first."""
+        try:
+            cls.from_pretrained(Path(model_dir))
+        except UserError as error:
+            return [str(error)]
+        return []
 
     @classmethod
     @abstractmethod

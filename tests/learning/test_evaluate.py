@@ -141,7 +141,8 @@ def broken_copy(data, tmp_path, edit):
         [{"label": "sd", "actor": "robot", "start_s": 2, "end_s": 3, "start_frame": 30, "end_frame": 45},
          {"label": "reward", "actor": "robot", "start_s": 1, "end_s": 2, "start_frame": 15, "end_frame": 30}])),
      "sorted by start_s"),
-    (lambda d: (d / "episodes" / "000004" / "meta.json").write_text("{}"), "000004/meta.json: missing field 'participant'"),
+    (lambda d: (d / "episodes" / "000004" / "meta.json").write_text(json.dumps({"duration_s": 20.0, "frames": 300})),
+     "000004/meta.json: missing field 'participant'"),
 ])
 def test_dataset_errors_name_the_file_and_field(data, tmp_path, edit, message):
     with pytest.raises(DatasetError, match=message.replace("(", r"\(")):

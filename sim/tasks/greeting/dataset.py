@@ -4,6 +4,11 @@ The seed study (TR-LfD) had 6 participants with 18 sessions each, 12 compliant a
 filmed by the robot's head camera at 640x480 and 15 fps with its microphone. Sessions are
 spread over the participants in turn (episode ``i`` belongs to participant ``i % P``); each
 participant's sessions have the study's balance of response combinations.
+
+That balance is planned for the whole study at once (:meth:`GreetingStudy.design`), so episode
+``i`` of a dataset of 8 is not episode ``i`` of one of 10: a rerun into a dataset's folder must ask
+for the same ``--episodes`` (and every other setting), and a different one is refused
+(:mod:`sim.dataset`). A rerun with the same arguments completes an interrupted run.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader
 from formats.errors import UserError
 from sim.dataset import generate
-from sim.tasks.greeting.protocol import ACTORS, LABELS, Participant, SessionPlan, plan_sessions, sample_participants
+from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
 from sim.tasks.greeting.session import GreetingConfig, run_demonstration
 from sim.video import VideoWriter
@@ -107,6 +112,8 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
     study = GreetingStudy.design(episodes, participants, seed, max_prompts, compliant_share)
     header = DatasetHeader(
         task="greeting", labels=LABELS, actors=ACTORS, fps=fps, width=width, height=height, group_by="participant",
+        # Prompts repeat up to --max-prompts; a person may answer while the robot still speaks.
+        may_repeat=("prompt",), may_overlap=tuple(("response", a) for a in ROBOT_ACTIONS),
         cameras=(config.camera,), render_preset=preset, seed=seed, episodes=episodes,
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
                "audio_sample_rate": SAMPLE_RATE},
