@@ -193,7 +193,10 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
     confusion = load_confusion(Path(confusion_path) if confusion_path is not None else None)
-    width, height = width or runtime.rollout_size[0], height or runtime.rollout_size[1]
+    width = runtime.rollout_size[0] if width is None else width
+    height = runtime.rollout_size[1] if height is None else height
+    if width < 1 or height < 1:
+        raise UserError(f"--width and --height must be at least 1, got {width}x{height}")
     if render:
         from sim.rendering import check_size
         from sim.scenes import load_scene

@@ -9,6 +9,7 @@ Layout::
                                          "start_frame", "end_frame"}, ...]  (end exclusive, sorted by start)
     DIR/episodes/000000/meta.json      {"seed", "success", "duration_s", "frames", ...task's own keys}
     DIR/episodes/000000/video.mp4      the demonstration camera (H.264, yuv444p)
+    DIR/.lock                          held by the run writing the dataset (formats.locking)
 
 Everything a reader needs to know about a task is in ``dataset.json``: its ``labels``, which actor
 (``robot`` or ``human``) performs each, and ``group_by``, the ``meta.json`` key whose value groups

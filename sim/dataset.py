@@ -26,6 +26,7 @@ import errno
 import json
 import os
 import shutil
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -35,6 +36,7 @@ from tqdm import tqdm
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment, episode_dir
 from formats.errors import UserError
+from formats.media import check_media
 from formats.jsonfile import read_json_object
 from formats.locking import output_lock, remove_temporaries, run_each
 
@@ -58,6 +60,27 @@ def _run_one(fn: EpisodeFn, root: Path, index: int, seed_seq: np.random.SeedSequ
     write_json_atomic(tmp / "meta.json", meta)
     _move_into_place(tmp, final)
     return meta
+
+
+def _finished(root: Path, index: int, header: dict[str, Any]) -> bool:
+    """Whether episode ``index`` is there and whole: its ``meta.json``, and media files that agree
+    with it (a video cut short by a full disk or a copy is found here). A broken episode is
+    removed, to be made again: the seed makes it the same."""
+    folder = episode_dir(root, index)
+    if not (folder / "meta.json").exists():
+        return False
+    problems: list[str] = []
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+    except json.JSONDecodeError:
+        problems.append(f"{folder / 'meta.json'}: not valid JSON")
+    else:
+        check_media(folder, header, meta, problems.append)
+    if problems:
+        print(f"{folder}: broken ({problems[0]}); making it again", file=sys.stderr)
+        shutil.rmtree(folder)
+        return False
+    return True
 
 
 def _move_into_place(tmp: Path, final: Path) -> None:
@@ -111,11 +134,11 @@ def generate(header: DatasetHeader, out: str | Path, episode_fn: EpisodeFn, work
         raise UserError(f"--workers must be at least 1, got {workers}")
     with output_lock(root):
         (root / "episodes").mkdir(exist_ok=True)
-        remove_temporaries(root, root / "episodes", root / ".rerun")
+        remove_temporaries(root, root / "episodes", root / ".rerun")  # .rerun: recording parts (tea's --rerun)
         _claim(root, header)
 
         seeds = episode_seeds(header.seed, header.episodes)
-        todo = [i for i in range(header.episodes) if not (episode_dir(root, i) / "meta.json").exists()]
+        todo = [i for i in range(header.episodes) if not _finished(root, i, header.to_json())]
         metas: dict[int, dict[str, Any]] = {}
         bar = tqdm(total=header.episodes, initial=header.episodes - len(todo), unit="episode",
                    desc=f"generate {header.task}", disable=not progress)

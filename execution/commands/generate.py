@@ -10,7 +10,7 @@ from execution.commands.arguments import non_negative_int, output_dir, positive_
 def _common(parser: argparse.ArgumentParser, fps: int, width: int, height: int) -> None:
     parser.add_argument("--episodes", type=positive_int, required=True, help="number of episodes (sessions) to make")
     parser.add_argument("--out", type=output_dir, required=True,
-                        help="dataset folder; a rerun into the same folder completes an interrupted one")
+                        help="dataset folder; a rerun with the same options into the same folder completes an interrupted one")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="the seed of the whole dataset (default 0)")
     parser.add_argument("--workers", type=positive_int, default=1,
                         help="parallel processes; the dataset is the same for any number (default 1)")

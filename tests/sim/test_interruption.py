@@ -1,16 +1,16 @@
 """Interrupted and concurrent generation: the lock, workers that die with their run, twins, and the
 rule that a rerun must ask for the same dataset."""
 
-import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import live_processes
+
 
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment, episode_dir
@@ -94,19 +94,6 @@ def _argv(out, workers):
             "--workers", str(workers), *[f"--{k}={v}" for k, v in GREETING.items()]]
 
 
-def live_processes(session):
-    """The processes of ``session`` still running (zombies have ended), read from /proc."""
-    alive = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            state, _, _, sid = stat.read_text().rsplit(")", 1)[1].split()[:4]
-        except OSError:  # it ended while we looked
-            continue
-        if int(sid) == session and state != "Z":
-            alive.append(int(stat.parent.name))
-    return alive
-
-
 def _wait(condition, what, proc, timeout=120):
     deadline = time.time() + timeout
     while not condition():
@@ -120,13 +107,12 @@ def test_a_killed_two_worker_run_leaves_no_process_and_a_rerun_completes_it(tmp_
     reference = tmp_path / "reference"
     generate_greeting(reference, workers=1, progress=False, **GREETING)
     out = tmp_path / "out"
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     run = subprocess.Popen(_argv(out, 2), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           start_new_session=True, env=env)
+                           start_new_session=True)
     try:
         # The lock holder writes its pid into the lock file (probing with flock could steal the lock).
         _wait(lambda: (out / ".lock").exists() and (out / ".lock").read_text() == f"{run.pid}\n", "taking the lock", run)
-        second = subprocess.run(_argv(out, 1), capture_output=True, text=True, timeout=120, env=env)
+        second = subprocess.run(_argv(out, 1), capture_output=True, text=True, timeout=120)
         assert second.returncode == 2 and second.stderr.splitlines() == [
             f"tlfd: error: {out}: another run (process {run.pid}) is writing into this folder; "
             "wait for it to end or choose another --out"]
@@ -143,7 +129,7 @@ def test_a_killed_two_worker_run_leaves_no_process_and_a_rerun_completes_it(tmp_
     finished = [p.name for p in (out / "episodes").iterdir() if not p.name.startswith(".")]
     assert 0 < len(finished) < GREETING["episodes"], "killed halfway"
 
-    rerun = subprocess.run(_argv(out, 2), capture_output=True, text=True, timeout=120, env=env)
+    rerun = subprocess.run(_argv(out, 2), capture_output=True, text=True, timeout=120)
     assert rerun.returncode == 0, rerun.stderr
     assert not list((out / "episodes").glob(".*")), "no temporary folder is left"
     assert (out / "dataset.json").read_bytes() == (reference / "dataset.json").read_bytes()
@@ -153,3 +139,16 @@ def test_a_killed_two_worker_run_leaves_no_process_and_a_rerun_completes_it(tmp_
         for name in ("segments.json", "meta.json", "audio.wav"):
             assert (resumed / name).read_bytes() == (episode / name).read_bytes(), f"{episode.name}/{name}"
         assert np.array_equal(read_video(resumed / "video.mp4"), read_video(episode / "video.mp4")), episode.name
+
+
+def test_a_rerun_makes_again_an_episode_whose_video_was_cut_short(tmp_path, capsys):
+    from sim.tasks.greeting.dataset import generate_greeting
+
+    options = dict(episodes=2, participants=1, seed=2, width=32, height=24, progress=False)
+    generate_greeting(tmp_path / "data", **options)
+    video = tmp_path / "data" / "episodes" / "000001" / "video.mp4"
+    whole = video.read_bytes()
+    video.write_bytes(whole[: len(whole) // 3])
+    generate_greeting(tmp_path / "data", **options)
+    assert "000001: broken" in capsys.readouterr().err
+    assert video.read_bytes() == whole
