@@ -18,11 +18,11 @@
 
 Episode ``i`` draws all its randomness from ``SeedSequence([seed, 0xE7A1]).spawn(episodes)[i]``, a
 stream no dataset uses (datasets draw from ``SeedSequence(seed)``, identities from
-``[seed, 0x57D1]``, demonstrators from ``[seed, 0x7EA]``): results do not depend on ``workers``,
-and the greeting's participants are never the training data's. So an episode depends on its index
-and the settings only, and a run completed over several tries (with any ``episodes``) gives what one
-run gives; a rerun with other settings starts afresh, as a finished run's results are replaced by
-a new run's.
+``[seed, 0x57D1]``, demonstrators from ``[seed, 0x7EA]``): results depend neither on the executor
+(:mod:`formats.executors`: local processes or Ray) nor on its workers, and the greeting's
+participants are never the training data's. So an episode depends on its index and the settings
+only, and a run completed over several tries (with any ``episodes``) gives what one run gives; a
+rerun with other settings starts afresh, as a finished run's results are replaced by a new run's.
 
 A run survives being killed as dataset generation does (:mod:`formats.locking`): it holds
 ``OUT/.lock`` while it writes, so a second run into the same folder is refused; its workers die
@@ -45,7 +45,8 @@ from tqdm import tqdm
 
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
-from formats.locking import output_lock, remove_temporaries, run_each
+from formats.executors import Executor, resolve_executor
+from formats.locking import output_lock, remove_temporaries
 from learning.perception.confusion import load_confusion
 from learning.policies.factory import make_policy
 from learning.policies.pretrained import Policy
@@ -138,10 +139,9 @@ class RolloutJob:
         return record, time.perf_counter() - began
 
 
-def _check(episodes: int, workers: int, observer: str, rerun_path: Path | None, video: bool,
-           render: bool) -> None:
-    if episodes < 1 or workers < 1:
-        raise UserError("--episodes and --workers must be at least 1")
+def _check(episodes: int, observer: str, rerun_path: Path | None, video: bool, render: bool) -> None:
+    if episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {episodes}")
     if observer not in observer_names():
         raise UserError(f"--observer must be one of {', '.join(observer_names())}, got {observer!r}")
     if rerun_path is not None and rerun_path.suffix != ".rrd":
@@ -176,8 +176,11 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             observer: str = "oracle", confusion_path: str | Path | None = None,
             rerun_path: str | Path | None = None, video: bool = False, width: int | None = None,
             height: int | None = None, preset: str = "fast", render: bool = True, progress: bool = True,
-            observer_model: str | Path | None = None, report: Callable[[str], None] | None = None) -> dict[str, Any]:
+            observer_model: str | Path | None = None, report: Callable[[str], None] | None = None,
+            executor: Executor | None = None) -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
+
+    The episodes run on ``executor`` (default: ``workers`` local processes).
 
     Running again into the same ``out`` with the same settings completes an interrupted run; a run
     into an ``out`` that another run is writing is a UserError.
@@ -188,7 +191,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     model_dir, out = Path(model_dir), Path(out)
     rerun_path = Path(rerun_path) if rerun_path is not None else None
     runtime = get_runtime(task)
-    _check(episodes, workers, observer, rerun_path, video, render)
+    _check(episodes, observer, rerun_path, video, render)
+    executor = resolve_executor(executor, workers)
     policy = make_policy(model_dir, action_end="reported")
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
@@ -202,6 +206,10 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         from sim.scenes import load_scene
 
         check_size(load_scene(task).model, width, height)
+    if observer == "learned" and observer_model is None:
+        observer_model = model_dir  # the perception trained with the policy (tlfd train --perception srl)
+    if observer == "learned" and not render:
+        raise UserError("--observer learned watches the camera: leave out --no-render")
     parts = out / ".rerun" if rerun_path is not None else None
     content = model_hash(model_dir)
     settings = {"task": task, "model": content, "observer": observer,
@@ -231,7 +239,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             bar.update()
 
         try:
-            run_each(job, {i: (i, seeds[i]) for i in todo}, workers, finished)
+            executor.run_each(job, {i: (i, seeds[i]) for i in todo}, finished)
         finally:
             bar.close()
         eval_s = time.perf_counter() - began
@@ -258,7 +266,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         write_json_atomic(out / "eval_info.json", info)
         sim_s = sum(e["duration_s"] for e in per_episode)
         write_json_atomic(out / "timing.json", {
-            "eval_s": eval_s, "eval_ep_s": eval_s / episodes, "workers": workers, "simulated_s": sim_s,
+            "eval_s": eval_s, "eval_ep_s": eval_s / episodes, "executor": executor.name,
+            "workers": executor.workers, "simulated_s": sim_s,
             "realtime_factor_per_worker": sim_s / sum(walls.values()),
             "episode_wall_s": [walls[i] for i in range(episodes)],
         })

@@ -7,7 +7,7 @@ Dataset generation (``sim.dataset.generate``) and rollouts (``execution.rollout.
   included), so a dead run never blocks the next and a live one always refuses a second;
 - then :func:`remove_temporaries`: with the lock held no live run is writing, so every hidden
   ``.NAME.tmp`` the atomic writers left is a dead run's;
-- run their episodes with :func:`run_each`, whose worker processes die with the run.
+- run their episodes with an executor (:mod:`formats.executors`), whose workers die with the run.
 
 The ``.lock`` file stays after the run: removing it would let two runs lock two different files
 of the same name.
@@ -15,27 +15,16 @@ of the same name.
 
 from __future__ import annotations
 
-import ctypes
 import fcntl
-import multiprocessing
 import os
 import shutil
-import signal
-import sys
-import threading
-import time
-from collections.abc import Callable, Iterator, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, TypeVar
 
 from formats.errors import UserError
 
 LOCK_FILE = ".lock"
-PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
-
-T = TypeVar("T")
 
 
 @contextmanager
@@ -73,54 +62,3 @@ def remove_temporaries(*folders: Path | None) -> None:
                 shutil.rmtree(path, ignore_errors=True)
             else:
                 path.unlink(missing_ok=True)
-
-
-def run_each(job: Callable[..., T], calls: Mapping[int, tuple[Any, ...]], workers: int,
-             done: Callable[[int, T], None]) -> None:
-    """Run ``job(*calls[i])`` for each index ``i`` and hand each result to ``done(i, result)``.
-
-    With one worker the jobs run here, in order; with more, in as many processes, each of which
-    dies with this one (:func:`_die_with_parent`), in the order they finish.
-    """
-    if workers == 1:
-        for index, args in calls.items():
-            done(index, job(*args))
-        return
-    # spawn, not fork: a forked child would share the parent's OpenGL context.
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_die_with_parent, initargs=(os.getpid(),))
-    try:
-        futures = {pool.submit(job, *args): index for index, args in calls.items()}
-        for future in as_completed(futures):
-            done(futures[future], future.result())
-    finally:
-        pool.shutdown(cancel_futures=True)  # after a failure, start no more jobs
-
-
-def _die_with_parent(parent: int) -> None:
-    """Pool initializer: end this worker when its parent process ``parent`` ends.
-
-    On Linux the kernel kills the worker at the parent's death (``prctl(PR_SET_PDEATHSIG,
-    SIGKILL)`` through ``ctypes``; it fires when the thread that started the worker ends, here the
-    run's thread, which waits in :func:`run_each` until every job is done). Elsewhere a thread
-    checks every second that the parent is alive. Both then check once that the parent is still
-    the one that started the worker: a parent that died before the call left an orphan already.
-    """
-    if not _kill_with_parent():
-        threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True).start()
-    if os.getppid() != parent:
-        os._exit(1)
-
-
-def _kill_with_parent() -> bool:
-    """Ask Linux to SIGKILL this process when its parent dies; False where that is not available."""
-    if not sys.platform.startswith("linux"):
-        return False
-    libc = ctypes.CDLL(None, use_errno=True)
-    return libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
-
-
-def _exit_when_orphaned(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(1.0)
-    os._exit(1)

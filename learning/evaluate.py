@@ -38,11 +38,11 @@ from formats.atomic import write_json_atomic
 from formats.errors import UserError
 from learning.dataset import Episode, load_dataset, split_key
 from learning.perception.confusion import confuser, load_confusion
-from learning.perception.labels import window_class
+from learning.perception.labels import OBSERVATION_CLASSES, window_class
 from learning.policies.factory import make_policy
 from learning.policies.pretrained import ObservationWindow, Policy
 
-OBSERVATION_MODES = ("oracle", "noisy")
+OBSERVATION_MODES = ("oracle", "noisy", "learned")
 SPLITS = ("test", "all")
 CRITERIA = ("exact", "partial_order")
 
@@ -83,6 +83,18 @@ def demonstrated_precedence(episodes: Sequence[Episode]) -> dict[str, set[str]]:
         if ordered[(a, b)] == together:
             before[b].add(a)
     return before
+
+
+def recorded_observer(perception, episode: Episode, fps: float) -> Observer:
+    """The learned classifiers' class of each recorded window of ``episode``, window after window
+    (the replay asks once per window, in order); NULL past the recording's end, where no video is."""
+    from learning.perception.modeling_srl import episode_windows
+
+    windows = episode_windows(episode, fps, perception.config)
+    classes = [OBSERVATION_CLASSES[k] for k in perception.fuse(*perception.probabilities(windows.flow,
+                                                                                          windows.spectrogram))]
+    asked = iter(range(10**9))
+    return lambda true_class: classes[j] if (j := next(asked)) < len(classes) else "NULL"
 
 
 def make_observer(mode: str, confusion: dict[str, dict[str, float]], rng: np.random.Generator) -> Observer:
@@ -250,9 +262,15 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     precedence = None if interactive else demonstrated_precedence(dataset.episodes)
     step_times: list[float] = []
     results = []
+    perception = None
+    if observations == "learned":
+        from learning.perception.modeling_srl import SrlPerception
+
+        perception = SrlPerception.load(model_dir / "perception")
     for episode in episodes:
         rng = np.random.default_rng([seed, episode.index])
-        observer = make_observer(observations, confusion, rng)
+        observer = recorded_observer(perception, episode, dataset.fps) if perception is not None \
+            else make_observer(observations, confusion, rng)
         results.append(replay_session(policy, dataset.fps, episode, observer, step_times=step_times, precedence=precedence))
     latencies = np.asarray(step_times) * 1e6
     metrics = {

@@ -50,8 +50,12 @@ def training_data(dataset, test_fraction: float, split_seed: int, data_dir: Path
     return TrainingData(dataset, tuple(train), info)
 
 
+PERCEPTIONS = ("none", "srl")
+
+
 def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: Any | None = None,
-                report: Callable[[str], None] | None = None, policy: str = DEFAULT_POLICY) -> Path:
+                report: Callable[[str], None] | None = None, policy: str = DEFAULT_POLICY,
+                perception: str = "none", perception_config: Any | None = None) -> Path:
     """Learn a ``policy`` (default the ITBN-RM) from the training groups of ``data_dir``; save it in ``out_dir``.
 
     The policy is trained into a fresh hidden folder beside ``out_dir``, which replaces ``out_dir``
@@ -60,7 +64,14 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     old folder is deleted, ``out_dir`` must be absent, an empty folder or a model folder (one with
     ``config.json``); anything else is refused, so that ``--out ~/Documents`` never deletes a
     user's files.
+
+    ``perception="srl"`` also trains TR-LfD's window classifiers (:mod:`learning.perception.modeling_srl`)
+    into ``out_dir/perception``: on the training groups less a validation share of them, whose
+    windows then give the policy's observation probabilities (the fused classifiers' confusion),
+    in place of the hand-set matrix. The held-out test groups are in neither.
     """
+    if perception not in PERCEPTIONS:
+        raise UserError(f"--perception must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
     cls = policy_class(policy)
     config = config if config is not None else cls.default_config()
     dataset = load_dataset(data_dir, task)
@@ -82,11 +93,38 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     # The policy reports the files it wrote; the user is shown where they will be, not the staging folder.
     shown = None if report is None else (lambda line: report(line.replace(str(staging), str(out))))
     try:
+        if perception == "srl":
+            config = _train_srl(data, staging, config, perception_config, shown)
         cls.train(data, staging, config, shown)
         _replace_folder(staging, target)
     finally:
         shutil.rmtree(staging, ignore_errors=True)  # gone already when the model took its place
     return out
+
+
+def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config: Any,
+               report: Callable[[str], None] | None) -> Any:
+    """Train the SRL into ``folder/perception``; returns ``config`` with the observation probabilities
+    measured on the validation participants."""
+    import dataclasses
+
+    from learning.perception.configuration_srl import SrlConfig
+    from learning.perception.modeling_srl import train_perception
+
+    if not hasattr(config, "observation_confusion"):
+        raise UserError("--perception srl needs a policy with observation probabilities (--policy itbn)")
+    srl = perception_config or SrlConfig()
+    keys = sorted({split_key(e) for e in data.train})
+    fit_groups, validation_groups = split_groups(keys, srl.validation_fraction, srl.seed)
+    fit = [e for e in data.train if split_key(e) in set(fit_groups)]
+    validation = [e for e in data.train if split_key(e) in set(validation_groups)]
+    if report is not None:
+        report(f"perception: training on {len(fit)} episodes of {', '.join(fit_groups)}; "
+               f"validating on {len(validation)} of {', '.join(validation_groups)}")
+    model = train_perception(fit, validation, data.dataset.fps, srl, report)
+    model.save(folder / "perception")
+    data.info["perception"] = {"kind": "srl", "train_groups": fit_groups, "validation_groups": validation_groups}
+    return dataclasses.replace(config, observation_confusion=model.metrics["observation_model"])
 
 
 def _check_replaceable(out: Path) -> None:

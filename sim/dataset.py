@@ -1,4 +1,4 @@
-"""Writing demonstration datasets: atomic episodes, resuming, workers.
+"""Writing demonstration datasets: atomic episodes, resuming, executors.
 
 The layout (format ``tlfd-dataset``) is the contract with ``learning``, declared in
 :mod:`formats.dataset`.
@@ -6,7 +6,8 @@ The layout (format ``tlfd-dataset``) is the contract with ``learning``, declared
 Each episode is written into a hidden temporary folder and renamed into place when complete,
 so an interrupted run leaves no half episode and a rerun generates only what is missing.
 Episode ``i`` draws all its randomness from ``SeedSequence(seed).spawn(episodes)[i]``, so the
-dataset is the same whatever the number of worker processes.
+dataset is the same whatever runs the episodes (:mod:`formats.executors`: local processes or Ray)
+and on how many workers.
 
 A run survives being killed (:mod:`formats.locking`): it holds ``OUT/.lock`` while it writes, so a
 second run into the same folder is refused; its workers die with it; the next run removes the
@@ -38,7 +39,8 @@ from formats.dataset import DatasetHeader, Segment, episode_dir
 from formats.errors import UserError
 from formats.media import check_media
 from formats.jsonfile import read_json_object
-from formats.locking import output_lock, remove_temporaries, run_each
+from formats.executors import Executor, resolve_executor
+from formats.locking import output_lock, remove_temporaries
 
 __all__ = ["DatasetHeader", "Segment", "EpisodeFn", "episode_dir", "episode_seeds", "generate", "write_json_atomic"]
 
@@ -51,24 +53,26 @@ def episode_seeds(seed: int, episodes: int) -> list[np.random.SeedSequence]:
 EpisodeFn = Callable[[int, np.random.SeedSequence, Path], dict[str, Any]]
 
 
-def _run_one(fn: EpisodeFn, root: Path, index: int, seed_seq: np.random.SeedSequence) -> dict[str, Any]:
+def _run_one(fn: EpisodeFn, root: Path, index: int, seed_seq: np.random.SeedSequence,
+             header: dict[str, Any]) -> dict[str, Any]:
     final = episode_dir(root, index)
+    if not final.parent.is_dir():
+        raise UserError(f"{final.parent}: not found where episode {index} runs (host {os.uname().nodename}); "
+                        "the output folder must be on a filesystem every node of the cluster sees, at the same path")
     tmp = final.with_name(f".{final.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
+    tmp.mkdir()
     meta = fn(index, seed_seq, tmp)
     write_json_atomic(tmp / "meta.json", meta)
-    _move_into_place(tmp, final)
+    _move_into_place(tmp, final, header)
     return meta
 
 
-def _finished(root: Path, index: int, header: dict[str, Any]) -> bool:
-    """Whether episode ``index`` is there and whole: its ``meta.json``, and media files that agree
-    with it (a video cut short by a full disk or a copy is found here). A broken episode is
-    removed, to be made again: the seed makes it the same."""
-    folder = episode_dir(root, index)
+def _problems(folder: Path, header: dict[str, Any]) -> list[str]:
+    """What is wrong with the episode in ``folder`` (nothing: it is whole): its ``meta.json``, and
+    media files that agree with it (a video cut short by a full disk or a copy is found here)."""
     if not (folder / "meta.json").exists():
-        return False
+        return [f"{folder / 'meta.json'}: missing"]
     problems: list[str] = []
     try:
         meta = json.loads((folder / "meta.json").read_text())
@@ -76,6 +80,16 @@ def _finished(root: Path, index: int, header: dict[str, Any]) -> bool:
         problems.append(f"{folder / 'meta.json'}: not valid JSON")
     else:
         check_media(folder, header, meta, problems.append)
+    return problems
+
+
+def _finished(root: Path, index: int, header: dict[str, Any]) -> bool:
+    """Whether episode ``index`` is there and whole. A broken episode is removed, to be made again:
+    the seed makes it the same."""
+    folder = episode_dir(root, index)
+    if not (folder / "meta.json").exists():
+        return False
+    problems = _problems(folder, header)
     if problems:
         print(f"{folder}: broken ({problems[0]}); making it again", file=sys.stderr)
         shutil.rmtree(folder)
@@ -83,20 +97,21 @@ def _finished(root: Path, index: int, header: dict[str, Any]) -> bool:
     return True
 
 
-def _move_into_place(tmp: Path, final: Path) -> None:
-    """Rename the finished episode folder ``tmp`` to ``final``, keeping a finished twin found there.
+def _move_into_place(tmp: Path, final: Path, header: dict[str, Any]) -> None:
+    """Rename the finished episode folder ``tmp`` to ``final``, keeping a whole twin found there.
 
     A twin is the same episode finished by another process (a worker of a killed run, in the
-    moment before it died): the same seed gives the same bytes, so either copy will do.
+    moment before it died): the same seed gives the same bytes, so either copy will do. A twin
+    that is not whole (no ``meta.json``, written last, or media cut short) is no episode.
     """
     try:
         os.replace(tmp, final)
     except OSError as exc:
         if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
             raise
-        if (final / "meta.json").exists():
+        if not _problems(final, header):
             shutil.rmtree(tmp)
-        else:  # without meta.json (written last) the folder is no episode
+        else:
             shutil.rmtree(final)
             os.replace(tmp, final)
 
@@ -122,23 +137,24 @@ def _brief(value: Any, limit: int = 40) -> str:
 
 
 def generate(header: DatasetHeader, out: str | Path, episode_fn: EpisodeFn, workers: int = 1,
-             progress: bool = True) -> list[dict[str, Any]]:
+             progress: bool = True, executor: Executor | None = None) -> list[dict[str, Any]]:
     """Write the dataset at ``out``, generating only the episodes that are not there yet.
 
-    An existing ``dataset.json`` must be the one ``header`` would write (see the module
-    docstring); otherwise this raises UserError rather than mix two datasets in one folder.
-    Another run writing into ``out`` is a UserError too.
+    The episodes run on ``executor`` (default: ``workers`` local processes). An existing
+    ``dataset.json`` must be the one ``header`` would write (see the module docstring); otherwise
+    this raises UserError rather than mix two datasets in one folder. Another run writing into
+    ``out`` is a UserError too.
     """
     root = Path(out)
-    if workers < 1:
-        raise UserError(f"--workers must be at least 1, got {workers}")
+    executor = resolve_executor(executor, workers)
     with output_lock(root):
         (root / "episodes").mkdir(exist_ok=True)
         remove_temporaries(root, root / "episodes", root / ".rerun")  # .rerun: recording parts (tea's --rerun)
         _claim(root, header)
 
         seeds = episode_seeds(header.seed, header.episodes)
-        todo = [i for i in range(header.episodes) if not _finished(root, i, header.to_json())]
+        described = header.to_json()
+        todo = [i for i in range(header.episodes) if not _finished(root, i, described)]
         metas: dict[int, dict[str, Any]] = {}
         bar = tqdm(total=header.episodes, initial=header.episodes - len(todo), unit="episode",
                    desc=f"generate {header.task}", disable=not progress)
@@ -152,7 +168,7 @@ def generate(header: DatasetHeader, out: str | Path, episode_fn: EpisodeFn, work
             bar.update()
 
         try:
-            run_each(_run_one, {i: (episode_fn, root, i, seeds[i]) for i in todo}, workers, finished)
+            executor.run_each(_run_one, {i: (episode_fn, root, i, seeds[i], described) for i in todo}, finished)
         finally:
             bar.close()
         for i in range(header.episodes):

@@ -20,6 +20,7 @@ import mujoco
 
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
+from formats.executors import Executor
 from learning.perception.window import PerceptionWindow
 from learning.policies.pretrained import Policy
 from execution.observers import GroundTruth, TruthEvent
@@ -129,12 +130,12 @@ class ReachEpisode:
                 "duration_s": round(world.t, 6), "frames": frames, "video": "video.mp4"}
 
 
-def generate_reach(out: str | Path, episodes: int, seed: int = 0, workers: int = 1, fps: int = FPS,
+def generate_reach(out: str | Path, episodes: int, seed: int = 0, executor: Executor | None = None, fps: int = FPS,
                    width: int = 64, height: int = 64, preset: str = "fast", progress: bool = True) -> list[dict]:
     header = DatasetHeader(task=NAME, labels=SUBTASKS, actors={s: "robot" for s in SUBTASKS}, fps=fps,
                            width=width, height=height, cameras=("top",), render_preset=preset, seed=seed,
                            episodes=episodes)  # each target once, one at a time
-    return generate(header, out, ReachEpisode(width, height, fps), workers=workers, progress=progress)
+    return generate(header, out, ReachEpisode(width, height, fps), progress=progress, executor=executor)
 
 
 TASK = TaskDefinition(name=NAME, description="a one-arm reach to two targets", labels=SUBTASKS,

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from formats.executors import EXECUTORS, Executor, make_executor
+
 
 def _integer(text: str, minimum: int) -> int:
     try:
@@ -36,3 +38,23 @@ def output_dir(text: str) -> Path:
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{path} exists and is not a folder")
     return path
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser, outcome: str) -> None:
+    """``--workers``, ``--executor`` and ``--address``: where a command's episodes run (read back
+    with :func:`executor_from`); ``outcome`` names what stays the same whatever runs them."""
+    parser.add_argument("--workers", type=positive_int, default=None,
+                        help=f"episodes run at once; {outcome} the same for any number "
+                             "(default 1; with --executor ray, this machine's cores)")
+    parser.add_argument("--executor", choices=tuple(EXECUTORS), default="local",
+                        help="where the episodes run: local processes, or Ray tasks on this machine or on a "
+                             "cluster (pip install 'temporal-lfd[ray]') (default local)")
+    parser.add_argument("--address", metavar="ADDR", default=None,
+                        help="with --executor ray: an existing Ray cluster (ray://HEAD:10001, or HEAD:6379 from "
+                             "one of its nodes); its nodes need the project installed and the output folder "
+                             "at the same path")
+
+
+def executor_from(args: argparse.Namespace) -> Executor:
+    """The executor that ``--executor``, ``--workers`` and ``--address`` ask for."""
+    return make_executor(args.executor, args.workers, args.address)

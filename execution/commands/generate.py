@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from execution.commands.arguments import non_negative_int, output_dir, positive_int
+from execution.commands.arguments import add_executor_arguments, executor_from, non_negative_int, output_dir, positive_int
 
 
 def _common(parser: argparse.ArgumentParser, fps: int, width: int, height: int) -> None:
@@ -12,8 +12,7 @@ def _common(parser: argparse.ArgumentParser, fps: int, width: int, height: int) 
     parser.add_argument("--out", type=output_dir, required=True,
                         help="dataset folder; a rerun with the same options into the same folder completes an interrupted one")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="the seed of the whole dataset (default 0)")
-    parser.add_argument("--workers", type=positive_int, default=1,
-                        help="parallel processes; the dataset is the same for any number (default 1)")
+    add_executor_arguments(parser, "the dataset is")
     parser.add_argument("--fps", type=positive_int, default=fps, help=f"video frame rate (default {fps})")
     parser.add_argument("--width", type=positive_int, default=width, help=f"video width (default {width})")
     parser.add_argument("--height", type=positive_int, default=height, help=f"video height (default {height})")
@@ -47,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     task = get_task(args.task)
     runtime = runtimes().get(args.task)
     options = runtime.generate_options(args) if runtime is not None else {}
-    metas = task.generate(args.out, args.episodes, seed=args.seed, workers=args.workers, fps=args.fps,
+    metas = task.generate(args.out, args.episodes, seed=args.seed, executor=executor_from(args), fps=args.fps,
                           width=args.width, height=args.height, preset=args.preset, **options)
     line, status = (runtime.generate_summary if runtime is not None else generate_summary)(args.out, metas)
     print(line)

@@ -25,6 +25,9 @@ def register(subparsers) -> None:
                        help=f"the kind of policy to learn (default {DEFAULT_POLICY}: TR-LfD's ITBN-RM)")
     train.add_argument("--data", type=Path, required=True, help="the dataset directory (with dataset.json)")
     train.add_argument("--out", type=output_dir, required=True, help="the model directory to write")
+    train.add_argument("--perception", choices=("none", "srl"), default="none",
+                       help="srl: also train TR-LfD's window classifiers (optical flow and audio CNN-LSTMs) from "
+                            "the dataset's videos and sound, for --observer learned (default none)")
     train.add_argument("--estimator", choices=("mle", "bdeu"), default=None,
                        help="parameter estimator: maximum likelihood or a BDeu prior (default: the config's, mle)")
     train.add_argument("--config", type=Path, default=None,
@@ -68,7 +71,8 @@ def run_train(args: argparse.Namespace) -> int:
         if not hasattr(config, "estimator"):
             raise UserError(f"--estimator does not apply to --policy {args.policy}")
         config.estimator = args.estimator
-    train_model(args.task, args.data, args.out, config, report=print, policy=args.policy)
+    train_model(args.task, args.data, args.out, config, report=print, policy=args.policy,
+                perception=args.perception)
     return 0
 
 

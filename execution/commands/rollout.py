@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import non_negative_int, output_dir, positive_int
+from execution.commands.arguments import add_executor_arguments, executor_from, non_negative_int, output_dir, positive_int
 
 
 def _common(parser: argparse.ArgumentParser, width: int, height: int, observers: tuple[str, ...]) -> None:
@@ -14,8 +14,7 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int, observers:
     parser.add_argument("--out", type=output_dir, required=True, help="folder for eval_info.json (and videos); a rerun into the same folder "
                              "completes an interrupted one")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="the seed of all rollouts (default 0)")
-    parser.add_argument("--workers", type=positive_int, default=1,
-                        help="parallel processes; the results are the same for any number (default 1)")
+    add_executor_arguments(parser, "the results are")
     parser.add_argument("--observer", choices=observers, default="oracle",
                         help="what classifies each window: oracle and noisy read the simulator's ground truth "
                              "(exactly, or through a confusion matrix), as yardsticks (default oracle)")
@@ -54,7 +53,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from execution.rollout import rollout
 
-    rollout(args.task, args.model, args.episodes, args.out, seed=args.seed, workers=args.workers,
+    rollout(args.task, args.model, args.episodes, args.out, seed=args.seed, executor=executor_from(args),
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
             width=args.width, height=args.height, preset=args.preset, render=args.render,
             observer_model=args.observer_model, report=print)

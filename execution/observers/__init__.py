@@ -75,6 +75,7 @@ ObserverFactory = Callable[[ObserverOptions], AnyObserver]
 _OBSERVERS: dict[str, str | ObserverFactory] = {
     "oracle": "execution.observers.oracle:make_oracle",
     "noisy": "execution.observers.noisy:make_noisy",
+    "learned": "execution.observers.learned:make_learned",
 }
 
 

@@ -23,9 +23,10 @@ class TaskDefinition:
     """What the simulator knows of a task: its labels and actors, its scene, its generator.
 
     ``scene_builder`` and ``generator`` are ``"module:function"`` paths, imported on first use so
-    that listing tasks does not load MuJoCo models. ``generator(out, episodes, seed=, workers=,
-    fps=, width=, height=, preset=, progress=, **options)`` writes (or completes) a dataset and
-    returns every episode's meta record.
+    that listing tasks does not load MuJoCo models. ``generator(out, episodes, seed=, executor=,
+    fps=, width=, height=, preset=, progress=, **options)`` writes (or completes) a dataset, its
+    episodes run on ``executor`` (a ``formats.executors.Executor``), and returns every episode's
+    meta record.
     """
 
     name: str

@@ -22,6 +22,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader
 from formats.errors import UserError
+from formats.executors import Executor
 from sim.dataset import generate
 from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
@@ -98,8 +99,10 @@ class GreetingEpisode:
 def generate_greeting(out: str | Path, episodes: int, participants: int, seed: int = 0, workers: int = 1,
                       fps: int = 15, width: int = 640, height: int = 480, max_prompts: int = 1,
                       compliant_share: float = STUDY_COMPLIANT_SHARE, preset: str = "fast",
-                      progress: bool = True) -> list[dict[str, Any]]:
-    """Generate (or complete) a greeting dataset at ``out``; returns every episode's meta."""
+                      progress: bool = True, executor: Executor | None = None) -> list[dict[str, Any]]:
+    """Generate (or complete) a greeting dataset at ``out``; returns every episode's meta.
+
+    The sessions run on ``executor`` (default: ``workers`` local processes)."""
     if max_prompts < 0:
         raise UserError(f"--max-prompts must be >= 0, got {max_prompts}")
     if fps < 1:
@@ -118,4 +121,5 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
                "audio_sample_rate": SAMPLE_RATE},
     )
-    return generate(header, out, GreetingEpisode(study, config), workers=workers, progress=progress)
+    return generate(header, out, GreetingEpisode(study, config), workers=workers, progress=progress,
+                    executor=executor)

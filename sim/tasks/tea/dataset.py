@@ -19,6 +19,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
 from formats.errors import UserError
+from formats.executors import Executor
 from sim.dataset import generate
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
@@ -177,8 +178,11 @@ class TeaEpisode:
 def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1, fps: int = 10,
                  width: int = 224, height: int = 224, order: str = "canonical", demonstrators: int = 4,
                  preset: str = "fast", depth: bool = False, rerun_path: str | Path | None = None,
-                 subtasks: int = len(SUBTASKS), progress: bool = True) -> list[dict[str, Any]]:
-    """Generate (or complete) a tea-making dataset at ``out``; returns every episode's meta."""
+                 subtasks: int = len(SUBTASKS), progress: bool = True,
+                 executor: Executor | None = None) -> list[dict[str, Any]]:
+    """Generate (or complete) a tea-making dataset at ``out``; returns every episode's meta.
+
+    The demonstrations run on ``executor`` (default: ``workers`` local processes)."""
     from sim.rendering import check_size
     from sim.scenes import load_scene
 
@@ -200,7 +204,8 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
         extra={"order": order, "demonstrators": [asdict(p) for p in people], "depth": depth,
                "subtasks": subtasks},
     )
-    metas = generate(header, out, TeaEpisode(tuple(people), config, seed), workers=workers, progress=progress)
+    metas = generate(header, out, TeaEpisode(tuple(people), config, seed), workers=workers, progress=progress,
+                     executor=executor)
     if rerun_path:
         from sim.recording import merge_parts
 
