@@ -4,5 +4,6 @@
 each other. ``dataset`` declares the dataset format and validates it, ``media`` checks an episode's
 media files (PyAV, imported when needed), ``jsonfile`` reads JSON with errors that name the file,
 ``atomic`` is the one atomic writer, ``locking`` locks an output folder for one run (``fcntl``:
-Linux and macOS), ``errors`` holds the errors a user can act on.
+Linux and macOS), ``executors`` runs a run's episodes (local processes or Ray), ``errors`` holds
+the errors a user can act on.
 """

@@ -85,14 +85,20 @@ def demonstrated_precedence(episodes: Sequence[Episode]) -> dict[str, set[str]]:
     return before
 
 
-def recorded_observer(perception, episode: Episode, fps: float) -> Observer:
+def recorded_observer(perception, episode: Episode, fps: float,
+                      outputs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = None) -> Observer:
     """The learned classifiers' class of each recorded window of ``episode``, window after window
-    (the replay asks once per window, in order); NULL past the recording's end, where no video is."""
+    (the replay asks once per window, in order); NULL past the recording's end, where no video is.
+
+    ``outputs`` collects (labels, video class, audio class, fused class) of the episode's windows."""
     from learning.perception.modeling_srl import episode_windows
 
     windows = episode_windows(episode, fps, perception.config)
-    classes = [OBSERVATION_CLASSES[k] for k in perception.fuse(*perception.probabilities(windows.flow,
-                                                                                          windows.spectrogram))]
+    video, audio = perception.probabilities(windows.flow, windows.spectrogram)
+    fused = perception.fuse(video, audio)
+    if outputs is not None:
+        outputs.append((windows.labels, video.argmax(1), audio.argmax(1), fused))
+    classes = [OBSERVATION_CLASSES[k] for k in fused]
     asked = iter(range(10**9))
     return lambda true_class: classes[j] if (j := next(asked)) < len(classes) else "NULL"
 
@@ -262,14 +268,14 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     precedence = None if interactive else demonstrated_precedence(dataset.episodes)
     step_times: list[float] = []
     results = []
-    perception = None
+    perception, outputs = None, []
     if observations == "learned":
         from learning.perception.modeling_srl import SrlPerception
 
         perception = SrlPerception.load(model_dir / "perception")
     for episode in episodes:
         rng = np.random.default_rng([seed, episode.index])
-        observer = recorded_observer(perception, episode, dataset.fps) if perception is not None \
+        observer = recorded_observer(perception, episode, dataset.fps, outputs) if perception is not None \
             else make_observer(observations, confusion, rng)
         results.append(replay_session(policy, dataset.fps, episode, observer, step_times=step_times, precedence=precedence))
     latencies = np.asarray(step_times) * 1e6
@@ -283,6 +289,14 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
                             "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())},
         "per_session": [{**asdict(r), "correct": r.correct} for r in results],
     }
+    if outputs:
+        from learning.perception.modeling_srl import confusion, per_class_accuracy
+
+        labels, *predicted = (np.concatenate(column) for column in zip(*outputs))
+        metrics["windows_learned"] = {
+            name: {"accuracy": float(np.mean(classes == labels)), "per_class": per_class_accuracy(labels, classes),
+                   "confusion": confusion(labels, classes)}
+            for name, classes in zip(("video", "audio", "fused"), predicted)}
     out = Path(out_dir) if out_dir is not None else model_dir / f"eval-{observations}"
     write_json_atomic(out / "metrics.json", metrics)
     if report is not None:

@@ -82,7 +82,7 @@ class RayExecutor(Executor):
             return
         quiet = dict(logging_level=logging.ERROR, log_to_driver=True)
         if self.address is None:
-            ray.init(num_cpus=self.workers or os.cpu_count(), include_dashboard=False, **quiet)
+            ray.init(address="local", num_cpus=self.workers or os.cpu_count(), include_dashboard=False, **quiet)
             return
         try:
             ray.init(address=self.address, **quiet)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -85,3 +86,20 @@ def test_bad_numbers_name_their_option(trained, tmp_path, capsys, option, value,
         main(argv)
     assert stopped.value.code == 2 and not (tmp_path / "r").exists()
     one_line_error(capsys, expected)
+
+
+@pytest.mark.parametrize("command", ["generate", "rollout"])
+@pytest.mark.parametrize("options, expected", [
+    (["--executor", "ray"], "tlfd: error: --executor ray needs Ray, which is not installed: "
+                            "pip install 'temporal-lfd[ray]'"),
+    (["--address", "head:6379"], "tlfd: error: --address names a Ray cluster; add --executor ray"),
+])
+def test_executor_options_without_ray_are_one_line(trained, tmp_path, capsys, monkeypatch, command, options, expected):
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if the extra were not installed: import ray fails
+    _, model = trained
+    argv = {
+        "generate": ["generate", "greeting", "--episodes", "1", "--participants", "1", "--out", str(tmp_path / "r")],
+        "rollout": ["rollout", "greeting", "--model", str(model), "--episodes", "1", "--out", str(tmp_path / "r")],
+    }[command]
+    assert main(argv + options) == 2 and not (tmp_path / "r").exists()
+    assert one_line_error(capsys, expected) == expected + "\n"

@@ -1,0 +1,88 @@
+"""Learned perception of the greeting (TR-LfD's SRL), trained on sessions the simulator generated."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from execution.cli import main
+from formats.errors import ModelError
+from learning.dataset import load_dataset
+from learning.perception.configuration_srl import SrlConfig
+from learning.perception.modeling_srl import SrlPerception, concatenate, episode_windows, train_perception
+from sim.tasks.greeting.dataset import generate_greeting
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("perception")
+    generate_greeting(root / "data", episodes=9, participants=3, seed=21, width=96, height=72, workers=2,
+                      progress=False)
+    dataset = load_dataset(root / "data", "greeting")
+    train = [e for e in dataset.episodes if e.group in ("p00", "p01")]
+    held_out = [e for e in dataset.episodes if e.group == "p02"]
+    config = SrlConfig(epochs=5, patience=5)
+    perception = train_perception(train, held_out, dataset.fps, config)
+    folder = perception.save(root / "perception")
+    return dataset, perception, folder, held_out
+
+
+def test_the_classifiers_beat_the_majority_class_on_a_held_out_participant(trained):
+    dataset, perception, _, held_out = trained
+    windows = concatenate([episode_windows(e, dataset.fps, perception.config) for e in held_out])
+    fused = perception.fuse(*perception.probabilities(windows.flow, windows.spectrogram))
+    majority = np.bincount(windows.labels, minlength=3).max() / len(windows.labels)
+    balanced = np.mean([np.mean(fused[windows.labels == k] == k) for k in range(3) if np.any(windows.labels == k)])
+    # Measured on this fixture: accuracy 0.85-0.9 against a majority share of about 0.45, and a
+    # balanced accuracy of about 0.8 (chance: 1/3).
+    assert np.mean(fused == windows.labels) > majority + 0.15
+    assert balanced > 0.55
+
+
+def test_a_checkpoint_round_trips(trained):
+    dataset, perception, folder, held_out = trained
+    loaded = SrlPerception.load(folder)
+    windows = episode_windows(held_out[0], dataset.fps, perception.config)
+    for a, b in zip(perception.probabilities(windows.flow, windows.spectrogram),
+                    loaded.probabilities(windows.flow, windows.spectrogram)):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+    assert loaded.fusion == perception.fusion
+
+
+@pytest.mark.parametrize("damage", ["truncate", "swap"])
+def test_a_damaged_checkpoint_is_refused_in_one_line_naming_it(trained, tmp_path, damage):
+    import shutil
+
+    _, _, folder, _ = trained
+    copy = tmp_path / "perception"
+    shutil.copytree(folder, copy)
+    weights = copy / "video.pt"
+    if damage == "truncate":
+        weights.write_bytes(weights.read_bytes()[:1000])
+    else:
+        shutil.copy(copy / "audio.pt", weights)  # another network's weights
+    with pytest.raises(ModelError, match="video.pt: not a checkpoint of this network") as error:
+        SrlPerception.load(copy)
+    assert "\n" not in str(error.value)
+
+
+def test_the_learned_observer_in_the_loop_leaves_a_gaze_only_participant_unrewarded(trained, tmp_path):
+    import shutil
+
+    from execution.rollout import rollout_seeds
+    from execution.runtime import ObserverSpec
+    from execution.tasks.greeting import TABLE_I_RESPONSES, run_greeting_episode
+    from learning.policies.factory import make_policy
+
+    dataset, _, folder, _ = trained
+    model = tmp_path / "model"
+    assert main(["train", "greeting", "--data", str(dataset.root), "--out", str(model)]) == 0
+    shutil.copytree(folder, model / "perception")
+    policy = make_policy(model, action_end="reported")
+    index = TABLE_I_RESPONSES.index(("gaze",))  # Table I's last row: a participant who only looks
+    record = run_greeting_episode(policy, index, rollout_seeds(3, index + 1)[index],
+                                  ObserverSpec("learned", model=str(model)), 96, 72)
+    assert record["response"] == "gaze" and "reward" not in record["actions"], record["actions"]
+    assert record["windows"] > 10
