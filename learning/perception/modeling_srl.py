@@ -144,7 +144,7 @@ class SrlPerception:
         with torch.no_grad():
             for i in range(0, len(flow), batch):
                 f = torch.from_numpy((flow[i:i + batch] / n["flow_scale"]).astype(np.float32))
-                s = torch.from_numpy(((spectrogram[i:i + batch] - n["mel_mean"]) / n["mel_std"]).astype(np.float32))
+                s = torch.from_numpy(normalise_spectrogram(spectrogram[i:i + batch], n))
                 out_video.append(torch.softmax(self.video(f), 1).numpy())
                 out_audio.append(torch.softmax(self.audio(s), 1).numpy())
         return np.concatenate(out_video), np.concatenate(out_audio)
@@ -204,6 +204,15 @@ class SrlPerception:
                 raise ModelError(f"{weights}: not a checkpoint of this network "
                                  f"({str(error).splitlines()[0][:120]})") from None
         return cls(config, video, audio, data["normalisation"], data["fusion"], data.get("metrics", {}))
+
+
+def normalise_spectrogram(spectrogram: np.ndarray, normalisation: dict[str, Any]) -> np.ndarray:
+    """Each mel band centred and scaled by its training mean and spread: the bands where voices
+    differ are quiet next to the low ones, and a single scale would drown them."""
+    shape = (1, 1, 1, -1, 1)
+    mean = np.reshape(np.asarray(normalisation["mel_mean"], np.float32), shape)
+    std = np.reshape(np.asarray(normalisation["mel_std"], np.float32), shape)
+    return ((spectrogram - mean) / std).astype(np.float32)
 
 
 def tr_lfd_rule(video: np.ndarray, audio: np.ndarray) -> np.ndarray:
@@ -314,15 +323,16 @@ def train_perception(train: Sequence[Episode], validation: Sequence[Episode], fp
                                   for e in tqdm(episodes, desc=f"features ({name})", unit="episode")])
     tr, va = sets["train"], sets["validation"]
     flow_scale = float(np.std(tr.flow) + 1e-6)
-    mel_mean, mel_std = float(np.mean(tr.spectrogram)), float(np.std(tr.spectrogram) + 1e-6)
+    bands = np.moveaxis(tr.spectrogram, 3, 0).reshape(config.features.mel_bins, -1)
+    normalisation = {"flow_scale": flow_scale, "mel_mean": bands.mean(1).tolist(),
+                     "mel_std": (bands.std(1) + 1e-3).tolist()}
     normalise_flow = lambda f: (f / flow_scale).astype(np.float32)  # noqa: E731
-    normalise_mel = lambda s: ((s - mel_mean) / mel_std).astype(np.float32)  # noqa: E731
+    normalise_mel = lambda s: normalise_spectrogram(s, normalisation)  # noqa: E731
     video, audio = _networks(config)
     _fit(video, normalise_flow(tr.flow), tr.labels, normalise_flow(va.flow), va.labels, config, "video", report,
          mirror_axis=4 if config.mirror else None)
     _fit(audio, normalise_mel(tr.spectrogram), tr.labels, normalise_mel(va.spectrogram), va.labels, config, "audio",
          report, mirror_axis=None)
-    normalisation = {"flow_scale": flow_scale, "mel_mean": mel_mean, "mel_std": mel_std}
     perception = SrlPerception(config, video, audio, normalisation, {"kind": "rule"}, {})
     train_video, train_audio = perception.probabilities(tr.flow, tr.spectrogram)
     valid_video, valid_audio = perception.probabilities(va.flow, va.spectrogram)
