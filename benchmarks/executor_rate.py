@@ -1,12 +1,15 @@
 """Generation throughput with the local process pool and with Ray, on this machine, in one run.
 
-The same dataset is generated twice into fresh folders, once by each executor with the same number
-of workers: episodes per minute of each, Ray's one-off start (``ray.init``, once a run) apart, and
-Ray's overhead per episode: the wall time per episode beyond the local pool's (worker start,
-shipping each job and its result). The ratio is Ray's time over the pool's; the two datasets are
-checked to be the same.
+The same dataset is generated into fresh folders with the same number of workers by the local
+pool, by a freshly started Ray (``cold``: what one ``tlfd generate --executor ray`` costs: Ray's
+start, timed apart, then new workers), and by that Ray again (``warm``: its workers, already
+started, serve a later call of the same process, as the sweeps' will). The three take turns
+``--repeats`` times, so that whatever else loads the machine falls on all alike; each keeps its
+fastest run. Printed: episodes per minute; Ray's overhead per episode, the wall time per episode
+beyond the local pool's (worker start, shipping each job and its result); the ratio of Ray's time
+to the pool's; and whether the datasets are the same, byte for byte.
 
-    python benchmarks/executor_rate.py greeting [--episodes 8] [--workers 2] [--width 640] [--height 480]
+    python benchmarks/executor_rate.py greeting [--episodes 8] [--workers 2] [--repeats 2] [--width 640] [--height 480]
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 
 from execution.tasks import runtimes
 from formats.executors import Executor, LocalExecutor, RayExecutor
+from formats.executors.ray_executor import import_ray
 from sim.tasks import get_task, tasks
 
 
@@ -49,25 +53,36 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--width", type=int, default=None)
     parser.add_argument("--height", type=int, default=None)
+    parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
     task = get_task(args.task)
     width, height = args.width or task.size[0], args.height or task.size[1]
-    ray = RayExecutor(workers=args.workers)
+    local, ray = LocalExecutor(args.workers), RayExecutor(workers=args.workers)
+    times: dict[str, list[float]] = {"local": [], "start": [], "cold": [], "warm": []}
     with tempfile.TemporaryDirectory() as scratch:
-        local_s = generation_time(args.task, Path(scratch) / "local", args.episodes, width, height,
-                                  LocalExecutor(args.workers))
-        began = time.perf_counter()
-        ray.connect()
-        start_s = time.perf_counter() - began
-        ray_s = generation_time(args.task, Path(scratch) / "ray", args.episodes, width, height, ray)
-        same = same_dataset(Path(scratch) / "local", Path(scratch) / "ray")
-    print(f"{args.task}: {args.episodes} episodes at {width}x{height}, {args.workers} workers, {os.cpu_count()} cores")
-    print(f"  local pool: {args.episodes / local_s * 60:6.1f} episodes/min ({local_s / args.episodes:.2f} s per episode)")
-    print(f"  ray:        {args.episodes / ray_s * 60:6.1f} episodes/min ({ray_s / args.episodes:.2f} s per episode), "
-          f"after {start_s:.1f} s to start Ray (once a run)")
-    print(f"  Ray's overhead: {(ray_s - local_s) / args.episodes:+.2f} s per episode; ratio ray/local {ray_s / local_s:.2f}; "
-          f"same bytes: {'yes' if same else 'NO'}")
-
+        for repeat in range(args.repeats):
+            times["local"].append(generation_time(args.task, Path(scratch) / f"local{repeat}", args.episodes,
+                                                  width, height, local))
+            import_ray().shutdown()
+            began = time.perf_counter()
+            ray.connect()
+            times["start"].append(time.perf_counter() - began)
+            for kind in ("cold", "warm"):
+                times[kind].append(generation_time(args.task, Path(scratch) / f"{kind}{repeat}", args.episodes,
+                                                   width, height, ray))
+        same = all(same_dataset(Path(scratch) / "local0", Path(scratch) / f"{kind}0") for kind in ("cold", "warm"))
+    best = {kind: min(values) for kind, values in times.items()}
+    print(f"{args.task}: {args.episodes} episodes at {width}x{height}, {args.workers} workers, {os.cpu_count()} cores; "
+          f"fastest of {args.repeats} runs: " + "; ".join(f"{kind} {', '.join(f'{t:.1f}' for t in values)} s"
+                                                          for kind, values in times.items()))
+    for kind, label in (("local", "local pool"), ("cold", "ray, cold"), ("warm", "ray, warm")):
+        line = (f"  {label + ':':11} {args.episodes / best[kind] * 60:6.1f} episodes/min "
+                f"({best[kind] / args.episodes:.2f} s per episode)")
+        if kind != "local":
+            line += (f"; overhead {(best[kind] - best['local']) / args.episodes:+.2f} s per episode, "
+                     f"ratio ray/local {best[kind] / best['local']:.2f}")
+        print(line + (f"; after {best['start']:.1f} s to start Ray" if kind == "cold" else ""))
+    print(f"  same bytes: {'yes' if same else 'NO'}")
 
 if __name__ == "__main__":
     main()

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from execution.commands.arguments import add_executor_arguments, executor_from, non_negative_int, output_dir, positive_int
+from execution.commands.arguments import (add_executor_arguments, executor_from, non_negative_int, output_dir,
+                                          positive_int)
 
 
 def _common(parser: argparse.ArgumentParser, fps: int, width: int, height: int) -> None:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import add_executor_arguments, executor_from, non_negative_int, output_dir, positive_int
+from execution.commands.arguments import (add_executor_arguments, executor_from, non_negative_int, output_dir,
+                                          positive_int)
 
 
 def _common(parser: argparse.ArgumentParser, width: int, height: int, observers: tuple[str, ...]) -> None:

@@ -16,10 +16,10 @@ def die_with_parent(parent: int) -> None:
     """End this worker process when its parent process ``parent`` ends.
 
     On Linux the kernel kills the worker at the parent's death (``prctl(PR_SET_PDEATHSIG,
-    SIGKILL)`` through ``ctypes``; it fires when the thread that started the worker ends: the
-    local pool's is the run's thread, which waits in ``run_each`` until every job is done; a Ray
-    worker's is the raylet's main thread). Elsewhere a thread checks every second that the parent is
-    alive. Both then check once that the parent is still the one that started the worker: a parent
+    SIGKILL)`` through ``ctypes``; it fires when the thread that started the worker ends: for the
+    local pool the run's thread, which waits in ``run_each`` until every job is done; for a Ray
+    worker the raylet's, which lives as long as the raylet). Elsewhere a thread checks every second
+    that the parent is alive. Both then check once that the parent is still the one that started the worker: a parent
     that died before the call left an orphan already.
     """
     if not _kill_with_parent():

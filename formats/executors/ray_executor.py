@@ -4,8 +4,8 @@ Without an address, Ray starts on this machine with ``workers`` CPUs (default: a
 ends with the process; with one (``ray://HEAD:10001``, or ``HEAD:6379`` from a node of the
 cluster), the jobs run on that cluster's nodes. A Ray this process started itself
 (``ray.init(...)``) is used as it is. A local Ray's raylet dies with the driver, and its workers
-with the raylet, at once (``kill -9`` included); a cluster ends a killed driver's tasks when it
-notices, within seconds.
+with the raylet, at once (``kill -9`` included); a cluster ends a killed driver's tasks once it
+sees the driver gone (within a second, measured here with a driver that joined by address).
 
 Workers get the variables that choose MuJoCo's offscreen OpenGL (:data:`FORWARDED`) through the
 task's runtime environment, which Ray sets before the worker imports anything; where the driver has
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,7 @@ from formats.executors.lifetime import die_with_parent
 FORWARDED = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "MUJOCO_EGL_DEVICE_ID")
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 CANCEL_WAIT_S = 30.0
+PROBE_TIMEOUT_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,8 @@ class RayExecutor(Executor):
         if self.workers is not None and self.address is not None:
             raise UserError("--workers sets the CPUs of a Ray started here; the cluster at --address has its own")
         import_ray()  # before any file is written: the missing extra is a one-line error
+        if self.address is not None:
+            _check_reachable(self.address)
 
     def run_each(self, job: Callable[..., T], calls: Mapping[K, tuple[Any, ...]],
                  done: Callable[[K, T], None]) -> None:
@@ -95,6 +99,18 @@ class RayExecutor(Executor):
         if self.address is None:
             env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), os.environ.get("PYTHONPATH")) if p)
         return env
+
+
+def _check_reachable(address: str) -> None:
+    """A UserError unless something listens at ``address`` (``[ray://]HOST:PORT``): Ray itself
+    waits minutes for a cluster that is not there."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise UserError(f"--address must be HOST:PORT or ray://HOST:PORT, got {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=PROBE_TIMEOUT_S).close()
+    except OSError as exc:
+        raise UserError(f"--address {address}: no Ray cluster answers there ({exc.strerror or exc})") from None
 
 
 def import_ray() -> ModuleType:

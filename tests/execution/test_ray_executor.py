@@ -46,7 +46,8 @@ def model_dir(tmp_path_factory):
 
 
 def _generate_argv(out: Path) -> list[str]:
-    return ["generate", "greeting", "--out", str(out), "--executor", "ray", *[f"--{k}={v}" for k, v in GREETING.items()]]
+    return ["generate", "greeting", "--out", str(out), "--executor", "ray",
+            *[f"--{k}={v}" for k, v in GREETING.items()]]
 
 
 def assert_same_episodes(folder: Path, reference: Path, names: list[str]) -> None:
@@ -71,15 +72,16 @@ def test_the_workers_get_the_rendering_variables(ray_session, monkeypatch):
     env = RayExecutor().worker_environment()
     assert env["MUJOCO_GL"] == os.environ["MUJOCO_GL"] and env["MUJOCO_EGL_DEVICE_ID"] == "0"
     seen = {}
-    RayExecutor().run_each(os.getenv, {name: (name,) for name in ("MUJOCO_GL", "MUJOCO_EGL_DEVICE_ID")}, seen.__setitem__)
+    names = ("MUJOCO_GL", "MUJOCO_EGL_DEVICE_ID")
+    RayExecutor().run_each(os.getenv, {name: (name,) for name in names}, seen.__setitem__)
     assert seen == {"MUJOCO_GL": os.environ["MUJOCO_GL"], "MUJOCO_EGL_DEVICE_ID": "0"}
 
 
 def test_a_greeting_dataset_is_the_same_with_either_executor(ray_session, reference, tmp_path):
     """Made by a second driver that joins the running Ray as it would join a cluster (--address)."""
     address = ray_session.get_runtime_context().gcs_address
-    run = subprocess.run([sys.executable, "-m", "execution.cli", *_generate_argv(tmp_path / "ray"), "--address", address],
-                         capture_output=True, text=True, timeout=300)
+    argv = [sys.executable, "-m", "execution.cli", *_generate_argv(tmp_path / "ray"), "--address", address]
+    run = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "ray" / "dataset.json").read_bytes() == (reference / "dataset.json").read_bytes()
     assert_same_episodes(tmp_path / "ray", reference, sorted(os.listdir(reference / "episodes")))
