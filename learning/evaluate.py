@@ -26,6 +26,7 @@ printed table.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -99,7 +100,7 @@ def recorded_observer(perception, episode: Episode, fps: float,
     if outputs is not None:
         outputs.append((windows.labels, video.argmax(1), audio.argmax(1), fused))
     classes = [OBSERVATION_CLASSES[k] for k in fused]
-    asked = iter(range(10**9))
+    asked = itertools.count()
     return lambda true_class: classes[j] if (j := next(asked)) < len(classes) else "NULL"
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 
@@ -16,3 +17,11 @@ def live_processes(session: int) -> list[int]:
         if int(sid) == session and state != "Z":
             alive.append(int(stat.parent.name))
     return alive
+
+
+def survivors(session: int, timeout: float = 10.0) -> list[int]:
+    """The processes of ``session`` still running once ``timeout`` seconds have passed (or none are left)."""
+    deadline = time.time() + timeout
+    while live_processes(session) and time.time() < deadline:
+        time.sleep(0.1)
+    return live_processes(session)

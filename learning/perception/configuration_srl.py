@@ -34,8 +34,9 @@ class SrlConfig:
     batch_size: int = 32
     learning_rate: float = 1e-3
     patience: int = 3
-    # Augmentation of the video windows: mirrored flow (the x component negated) and brightness
-    # changes before the flow is computed are not needed for flow; mirroring is (ours).
+    # Augmentation of the video windows: each training window is mirrored with probability 1/2
+    # (the flow images flipped left to right, their x component negated). Brightness changes are
+    # left out: dense flow of a uniformly brighter frame is nearly the same (ours).
     mirror: bool = True
     # Participants of the training groups kept for validation (early stopping, the fusion choice,
     # the ITBN's observation probabilities): at least one.

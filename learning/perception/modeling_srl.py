@@ -239,15 +239,22 @@ def per_class_accuracy(truth: np.ndarray, predicted: np.ndarray) -> dict[str, fl
             for k, name in enumerate(OBSERVATION_CLASSES)}
 
 
+def class_weights(labels: np.ndarray):
+    """Cross-entropy weights inverse to each class's share of ``labels`` (NULL dominates); 0 for an absent class."""
+    import torch
+
+    counts = np.bincount(labels, minlength=len(OBSERVATION_CLASSES)).astype(float)
+    return torch.tensor(np.where(counts > 0, counts.sum() / np.maximum(counts, 1) / len(counts), 0.0),
+                        dtype=torch.float32)
+
+
 def _fit(network, inputs: np.ndarray, labels: np.ndarray, valid_inputs: np.ndarray, valid_labels: np.ndarray,
          config: SrlConfig, name: str, report: Callable[[str], None] | None, mirror_axis: int | None):
     """Adam on a class-weighted cross-entropy, keeping the weights of the best validation epoch."""
     import torch
     from tqdm import tqdm
 
-    counts = np.bincount(labels, minlength=len(OBSERVATION_CLASSES)).astype(float)
-    weights = torch.tensor(np.where(counts > 0, counts.sum() / np.maximum(counts, 1) / len(counts), 0.0),
-                           dtype=torch.float32)
+    weights = class_weights(labels)
     loss_fn = torch.nn.CrossEntropyLoss(weight=weights)
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
@@ -296,9 +303,7 @@ def _fit_fusion(video: np.ndarray, audio: np.ndarray, labels: np.ndarray, seed: 
     x = torch.from_numpy(np.concatenate([video, audio], 1).astype(np.float32))
     y = torch.from_numpy(labels)
     layer = torch.nn.Linear(x.shape[1], len(OBSERVATION_CLASSES))
-    counts = np.bincount(labels, minlength=len(OBSERVATION_CLASSES)).astype(float)
-    weights = torch.tensor(np.where(counts > 0, counts.sum() / np.maximum(counts, 1) / len(counts), 0.0),
-                           dtype=torch.float32)
+    weights = class_weights(labels)
     optimiser = torch.optim.Adam(layer.parameters(), lr=0.05)
     for _ in range(300):
         optimiser.zero_grad()

@@ -7,7 +7,7 @@ import sys
 import time
 
 import pytest
-from processes import live_processes
+from processes import live_processes, survivors
 from greeting_segments import write_greeting_dataset
 
 from execution.cli import main
@@ -57,10 +57,7 @@ def test_a_killed_two_worker_rollout_leaves_no_process_and_a_rerun_completes_it(
     finally:
         os.kill(run.pid, signal.SIGKILL)
         run.wait()
-    deadline = time.time() + 10
-    while live_processes(run.pid) and time.time() < deadline:
-        time.sleep(0.1)
-    assert live_processes(run.pid) == [], "no worker outlives its run"
+    assert survivors(run.pid) == [], "no worker outlives its run"
     assert not (out / "eval_info.json").exists(), "killed halfway"
 
     rerun = subprocess.run([sys.executable, "-m", "execution.cli", *_argv(model_dir, out, 2)],

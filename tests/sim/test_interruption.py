@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from processes import live_processes
+from processes import live_processes, survivors
 
 
 from formats.atomic import write_json_atomic
@@ -122,10 +122,7 @@ def test_a_killed_two_worker_run_leaves_no_process_and_a_rerun_completes_it(tmp_
     finally:
         os.kill(run.pid, signal.SIGKILL)
         run.wait()
-    deadline = time.time() + 10
-    while live_processes(run.pid) and time.time() < deadline:
-        time.sleep(0.1)
-    assert live_processes(run.pid) == [], "no worker outlives its run"
+    assert survivors(run.pid) == [], "no worker outlives its run"
     finished = [p.name for p in (out / "episodes").iterdir() if not p.name.startswith(".")]
     assert 0 < len(finished) < GREETING["episodes"], "killed halfway"
 
