@@ -308,10 +308,13 @@ class GreetingRuntime(TaskRuntime):
         parser.add_argument("--max-prompts", type=non_negative_int, default=1, help="prompts before the robot aborts (default 1)")
         parser.add_argument("--compliant-share", type=float, default=12 / 18,
                             help="share of each participant's sessions that respond (default 12/18, the study's)")
+        parser.add_argument("--depth", action="store_true",
+                            help="also write depth.npz (the depth camera left of the robot, millimetres, uint16) "
+                                 "and head_boxes.json (the participant's head in each frame), for the DRQN")
 
     def generate_options(self, args: argparse.Namespace) -> dict[str, Any]:
         return {"participants": args.participants, "max_prompts": args.max_prompts,
-                "compliant_share": args.compliant_share}
+                "compliant_share": args.compliant_share, "depth": args.depth}
 
     def default_generate_options(self, episodes: int) -> dict[str, Any]:
         return {"participants": min(episodes, 6)}

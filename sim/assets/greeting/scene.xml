@@ -14,7 +14,7 @@
 
   Room geoms have MuJoCo's default class (group 0, they collide); the robot's keep its own classes,
   visual (group 2, no contact) and collision (group 3). The room's names: floor, back_wall,
-  side_wall, front_wall, table_top, ceiling_light, fill_light, side (camera), participant_seat.
+  side_wall, front_wall, table_top, ceiling_light, fill_light, side and depth (cameras), participant_seat.
 -->
 <mujoco model="greeting">
   <include file="../nao/nao.xml"/>
@@ -68,6 +68,10 @@
 
     <!-- From (0.55, 1.6, 1.05), beside the pair, looking at (0.55, 0, 0.6) between them. -->
     <camera name="side" pos="0.55 1.6 1.05" xyaxes="-1 0 0 0 -0.45 1.6" fovy="50"/>
+
+    <!-- The depth camera to the left of the robot, as in the DRQN study (+y is the robot's left):
+         from (0.05, 0.45, 0.72) looking at (1, 0, 0.62), the seated child's head and chest. -->
+    <camera name="depth" pos="0.05 0.45 0.72" xyaxes="-0.4281 -0.9037 0 0.0856 -0.0405 0.9955" fovy="50"/>
 
     <!-- Where the participant's chair stands: on the floor 1 m in front of the robot, facing it.
          The layout moves and turns it (distance, lateral offset, yaw). -->

@@ -13,6 +13,7 @@ for the same ``--episodes`` (and every other setting), and a different one is re
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from sim.dataset import generate
 from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
 from sim.tasks.greeting.session import GreetingConfig, run_demonstration
+from sim.depth import DepthWriter
 from sim.video import VideoWriter
 
 STUDY_COMPLIANT_SHARE = 12 / 18
@@ -63,14 +65,25 @@ class GreetingEpisode:
 
     study: GreetingStudy
     config: GreetingConfig
+    depth: bool = False  # also write the depth camera's stream and the head's box in each frame
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence, folder: Path) -> dict[str, Any]:
         participant = self.study.participants[index % len(self.study.participants)]
         plan = self.study.plans[index]
         behaviour_seq, layout_seq = seed_seq.spawn(2)
         rng, layout_rng = np.random.default_rng(behaviour_seq), np.random.default_rng(layout_seq)
-        with VideoWriter(folder / "video.mp4", self.config.fps, self.config.width, self.config.height) as video:
-            record = run_demonstration(participant, plan, rng, self.config, layout_rng, frame_sink=video.write)
+        boxes: list[tuple[int, int, int, int]] = []
+        cfg = self.config
+        with VideoWriter(folder / "video.mp4", cfg.fps, cfg.width, cfg.height) as video, \
+                (DepthWriter(folder / "depth.npz", cfg.width, cfg.height) if self.depth else nullcontext()) as depth:
+            record = run_demonstration(participant, plan, rng, cfg, layout_rng, frame_sink=video.write,
+                                       depth_sink=None if depth is None else depth.write,
+                                       head_box_sink=boxes.append if self.depth else None)
+        if self.depth:
+            # The head camera's projection of the participant's head: the DRQN's face crop reads it
+            # as data, since opencv's wheel here ships no face detector model.
+            write_json_atomic(folder / "head_boxes.json", {"camera": cfg.camera, "format": "left top right bottom",
+                                                          "boxes": [list(b) for b in boxes]})
         record.audio.write_wav(folder / "audio.wav")
         write_json_atomic(folder / "segments.json", [s.to_json() for s in record.segments])
         gaze = "gaze" in plan.modalities
@@ -93,16 +106,21 @@ class GreetingEpisode:
             "frames": record.frame_count,
             "audio": {"file": "audio.wav", "sample_rate": SAMPLE_RATE},
             "video": "video.mp4",
+            "depth": "depth.npz" if self.depth else None,
+            "head_boxes": "head_boxes.json" if self.depth else None,
         }
 
 
 def generate_greeting(out: str | Path, episodes: int, participants: int, seed: int = 0, workers: int = 1,
                       fps: int = 15, width: int = 640, height: int = 480, max_prompts: int = 1,
                       compliant_share: float = STUDY_COMPLIANT_SHARE, preset: str = "fast",
-                      progress: bool = True, executor: Executor | None = None) -> list[dict[str, Any]]:
+                      progress: bool = True, executor: Executor | None = None,
+                      depth: bool = False) -> list[dict[str, Any]]:
     """Generate (or complete) a greeting dataset at ``out``; returns every episode's meta.
 
-    The sessions run on ``executor`` (default: ``workers`` local processes)."""
+    The sessions run on ``executor`` (default: ``workers`` local processes). ``depth`` also
+    writes each episode's ``depth.npz`` (the depth camera to the robot's left, uint16 millimetres,
+    one frame per video frame) and ``head_boxes.json`` (the participant's head in each video frame)."""
     if max_prompts < 0:
         raise UserError(f"--max-prompts must be >= 0, got {max_prompts}")
     if fps < 1:
@@ -117,9 +135,10 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
         task="greeting", labels=LABELS, actors=ACTORS, fps=fps, width=width, height=height, group_by="participant",
         # Prompts repeat up to --max-prompts; a person may answer while the robot still speaks.
         may_repeat=("prompt",), may_overlap=tuple(("response", a) for a in ROBOT_ACTIONS),
-        cameras=(config.camera,), render_preset=preset, seed=seed, episodes=episodes,
+        cameras=(config.camera, config.depth_camera) if depth else (config.camera,), render_preset=preset, seed=seed, episodes=episodes,
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
-               "audio_sample_rate": SAMPLE_RATE},
+               "audio_sample_rate": SAMPLE_RATE, "depth": depth,
+               **({"depth_camera": config.depth_camera} if depth else {})},
     )
-    return generate(header, out, GreetingEpisode(study, config), workers=workers, progress=progress,
+    return generate(header, out, GreetingEpisode(study, config, depth), workers=workers, progress=progress,
                     executor=executor)

@@ -29,7 +29,8 @@ SCENE_XML = ASSETS / "greeting" / "scene.xml"
 
 HEAD_CAMERA = "head_camera"
 SIDE_CAMERA = "side"
-CAMERAS = (HEAD_CAMERA, SIDE_CAMERA)
+DEPTH_CAMERA = "depth"  # to the left of the robot, where the DRQN study's depth camera stood
+CAMERAS = (HEAD_CAMERA, SIDE_CAMERA, DEPTH_CAMERA)
 CEILING_LIGHT = "ceiling_light"
 PARTICIPANT_SEAT_FRAME = "participant_seat"
 
@@ -39,6 +40,7 @@ ROBOT_HEAD_BODY = "Head"
 PARTICIPANT_BASE_BODY = PARTICIPANT_PREFIX + "pelvis"
 PARTICIPANT_HEAD_BODY = PARTICIPANT_PREFIX + "head"
 PARTICIPANT_FACE_GEOM = PARTICIPANT_PREFIX + "face"
+HEAD_BOX_MARGIN = 1.6  # the head box spans this many face half-heights around the face's centre
 PARTICIPANT_RIGHT_HAND_BODY = PARTICIPANT_PREFIX + "right_hand"
 PARTICIPANT_LEFT_HAND_BODY = PARTICIPANT_PREFIX + "left_hand"
 
@@ -228,6 +230,26 @@ def participant_gaze_at_robot(data: mujoco.MjData) -> tuple[float, float]:
     yaw = float(np.arctan2(relative[1], relative[0]))
     pitch = float(np.arctan2(-relative[2], np.hypot(relative[0], relative[1])))
     return yaw, pitch
+
+
+def head_box(model: mujoco.MjModel, data: mujoco.MjData, camera: str, width: int, height: int) -> tuple[int, int, int, int]:
+    """The participant's face and head in ``camera``'s image: the pixel box ``(left, top, right, bottom)``
+    (right and bottom exclusive, clipped to the image) of the face's centre, ``HEAD_BOX_MARGIN``
+    face half-heights around it, by the pinhole projection of the camera; empty (all 0) when the
+    head is behind the camera."""
+    face = data.geom(PARTICIPANT_FACE_GEOM)
+    half_height = float(model.geom(PARTICIPANT_FACE_GEOM).size[2])
+    cam = data.cam(camera)
+    relative = cam.xmat.reshape(3, 3).T @ (face.xpos - cam.xpos)
+    distance = -relative[2]  # a camera looks along its -z
+    if distance <= 1e-6:
+        return (0, 0, 0, 0)
+    focal = (height / 2) / np.tan(np.radians(model.cam_fovy[model.camera(camera).id]) / 2)
+    u, v = width / 2 + focal * relative[0] / distance, height / 2 - focal * relative[1] / distance
+    half = focal * HEAD_BOX_MARGIN * half_height / distance
+    left, right = int(np.clip(np.floor(u - half), 0, width)), int(np.clip(np.ceil(u + half), 0, width))
+    top, bottom = int(np.clip(np.floor(v - half), 0, height)), int(np.clip(np.ceil(v + half), 0, height))
+    return (left, top, right, bottom) if right > left and bottom > top else (0, 0, 0, 0)
 
 
 def apply_pose(model: mujoco.MjModel, data: mujoco.MjData, pose: Mapping[str, float]) -> None:

@@ -41,6 +41,7 @@ class GreetingConfig:
     width: int = 640
     height: int = 480
     camera: str = scene_defs.HEAD_CAMERA
+    depth_camera: str = scene_defs.DEPTH_CAMERA
     preset: str = "fast"
     max_prompts: int = 1
     render: bool = True
@@ -182,6 +183,16 @@ class GreetingWorld:
         self._blink()
         return self._renderer.rgb(self.data, self.config.camera)
 
+    def render_depth(self) -> np.ndarray:
+        """The depth camera's frame now: uint16 millimetres, ``(height, width)`` (0 m to 65.5 m)."""
+        metres = self._renderer.depth(self.data, self.config.depth_camera)
+        return np.round(np.clip(metres, 0.0, 65.535) * 1000).astype(np.uint16)
+
+    def head_box(self) -> tuple[int, int, int, int]:
+        """Where the participant's face and head are in the head camera's frame (see
+        :func:`sim.tasks.greeting.scene.head_box`)."""
+        return scene_defs.head_box(self.model, self.data, self.config.camera, self.config.width, self.config.height)
+
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
@@ -189,12 +200,16 @@ class GreetingWorld:
 
 def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.random.Generator,
                       config: GreetingConfig, layout_rng: np.random.Generator | None = None,
-                      frame_sink: Callable[[np.ndarray], None] | None = None) -> SessionRecord:
+                      frame_sink: Callable[[np.ndarray], None] | None = None,
+                      depth_sink: Callable[[np.ndarray], None] | None = None,
+                      head_box_sink: Callable[[tuple[int, int, int, int]], None] | None = None) -> SessionRecord:
     """One session driven by the human operator (the demonstrator), filmed at ``config.fps``.
 
     Frames go to ``frame_sink`` as they are rendered (a video writer, say) and are never kept,
     so memory does not grow with the session; without a sink they are only counted
-    (``SessionRecord.frame_count``). ``config.render=False`` skips rendering altogether.
+    (``SessionRecord.frame_count``). ``config.render=False`` skips rendering altogether. With
+    ``depth_sink`` the depth camera's frame of each instant goes there too, and with
+    ``head_box_sink`` the head's box in the head camera's frame (:meth:`GreetingWorld.head_box`).
     """
     world = GreetingWorld(participant, plan, rng, config, layout_rng)
     operator = Operator(config.max_prompts, rng)
@@ -212,6 +227,10 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
                 frame = world.render()
                 if frame_sink is not None:
                     frame_sink(frame)
+                if depth_sink is not None:
+                    depth_sink(world.render_depth())
+                if head_box_sink is not None:
+                    head_box_sink(world.head_box())
                 frame_count += 1
             k += 1
             running = world.current_action
