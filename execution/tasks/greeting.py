@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from learning.drqn_features import DepthPerceptionWindow
 from learning.perception.window import PerceptionWindow
 from learning.policies.pretrained import Policy
 from execution.blueprints import RolloutRecorder
@@ -99,8 +101,11 @@ class GreetingSession:
     def __init__(self, scenario: GreetingScenario, behaviour_rng: np.random.Generator,
                  layout_rng: np.random.Generator, window_frames: int, stride_frames: int,
                  width: int = 64, height: int = 48, preset: str = "fast", render: bool = True,
-                 max_duration_s: float = 45.0, tail_s: float = 0.8):
+                 max_duration_s: float = 45.0, tail_s: float = 0.8, streams: tuple[str, ...] = ()):
         self.scenario = scenario
+        # The depth camera and the head's box, filmed with each frame for a policy that asks (the DRQN).
+        self.streams = streams if render else ()
+        self._extra: deque[tuple[np.ndarray, tuple[int, int, int, int] | None]] = deque(maxlen=window_frames)
         self.fps = PERCEPTION_FPS
         self.config = GreetingConfig(fps=PERCEPTION_FPS, width=width, height=height, preset=preset,
                                      max_prompts=scenario.max_prompts, render=render, max_duration_s=max_duration_s)
@@ -141,6 +146,9 @@ class GreetingSession:
             t = windows.next_frame_time()
             world.advance(max(0.0, t - world.t))
             frame = world.render() if self.config.render else None
+            if self.streams:
+                box = world.head_box()
+                self._extra.append((world.render_depth(), box if box[2] > box[0] else None))
             for sink in self.frame_sinks:
                 sink(t, frame)
             self.last_frame = frame
@@ -153,7 +161,11 @@ class GreetingSession:
         audio = np.zeros(self.audio_samples, np.float32)
         heard = world.audio.chunk(start, end)[: self.audio_samples]
         audio[: len(heard)] = heard
-        return windows.window(audio, SAMPLE_RATE)
+        window = windows.window(audio, SAMPLE_RATE)
+        if not self.streams:
+            return window
+        return DepthPerceptionWindow(**vars(window), depth=np.stack([d for d, _ in self._extra]),
+                                     head_boxes=tuple(b for _, b in self._extra))
 
     def pop_ended_actions(self) -> list[float]:
         ended = []
@@ -201,7 +213,8 @@ def run_greeting_episode(policy: Policy, index: int, seed_seq: np.random.SeedSeq
     scenario = GreetingScenario.draw(index, np.random.default_rng(identity_seq), max_prompts_of(policy))
     spec = policy.windows
     session = GreetingSession(scenario, np.random.default_rng(behaviour_seq), np.random.default_rng(layout_seq),
-                              spec.window_frames, spec.stride_frames, width, height, preset, render)
+                              spec.window_frames, spec.stride_frames, width, height, preset, render,
+                              streams=policy.perception_streams)
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     plan = scenario.plan
     return episode_record(index, seed_seq, failure, trace, session.world.t, {

@@ -83,6 +83,9 @@ class Policy(ABC):
     """
 
     type: ClassVar[str]  # the ``type`` field of config.json that selects this class
+    # What its windows' perception must carry beyond the head camera and the microphone, where the
+    # task's session can film it: "depth" (the depth camera), "head_box" (the head in each frame).
+    perception_streams: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, action_end: str = "observed"):
         if action_end not in ACTION_ENDS:
