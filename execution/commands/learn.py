@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import non_negative_int, output_dir
+from execution.commands.arguments import non_negative_int, output_dir, positive_int
 
 
 def register(subparsers) -> None:
@@ -56,7 +56,14 @@ def register(subparsers) -> None:
     evaluate.add_argument("--inference", choices=("fast", "pgmpy"), default="fast",
                           help="compiled tables or pgmpy's variable elimination (default fast)")
     evaluate.add_argument("--out", type=output_dir, default=None,
-                          help="where to write metrics.json (default MODEL/eval-<observations>)")
+                          help="where to write metrics.json (default MODEL/eval-<observations>; "
+                               "MODEL/eval-loo with --loo, MODEL/eval-decisions for a DRQN)")
+    evaluate.add_argument("--loo", action="store_true",
+                          help="leave-one-participant-out (a DRQN model): train one DRQN per participant with "
+                               "the model's configuration on everyone else, score its actions against the "
+                               "demonstrator's at that participant's decision points; resumes fold by fold")
+    evaluate.add_argument("--folds", type=positive_int, default=None,
+                          help="with --loo: only the first K participants (sorted) as folds, for a quick look")
     evaluate.set_defaults(func=run_evaluate)
 
 
@@ -77,7 +84,20 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
+    from formats.errors import UserError
     from learning.evaluate import evaluate
+    from learning.policies.factory import model_type
+
+    if args.folds is not None and not args.loo:
+        raise UserError("--folds goes with --loo")
+    if args.loo or model_type(args.model) == "drqn":
+        from learning.drqn_loo import held_out_decisions, leave_one_participant_out
+
+        if args.loo:
+            leave_one_participant_out(args.model, args.data, args.folds, args.out, report=print)
+        else:
+            held_out_decisions(args.model, args.data, args.split, args.out, report=print)
+        return 0
 
     evaluate(args.model, args.data, observations=args.observations, seed=args.seed,
              confusion_path=args.confusion, split=args.split, task=args.task, inference=args.inference,
