@@ -106,12 +106,14 @@ class TeaEffects:
         self.state = TeaState()
         self._time = 0.0
         self._stir_previous: float | None = None
+        self._shown: tuple | None = None  # what the model shows now (most ticks change nothing)
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Empty cup, full pitcher and jug, oven off, nothing done; shows it."""
         self.state = TeaState(pitcher_water=self.parameters.pitcher_water, jug_milk=self.parameters.jug_milk)
         self._time = float(data.time)
         self._stir_previous = None
+        self._shown = None
         self._show(model)
 
     def update(self, model: mujoco.MjModel, data: mujoco.MjData, dt: float) -> None:
@@ -153,8 +155,8 @@ class TeaEffects:
             s.spoon_loaded = True
         in_cup = cup_rotation.T @ (head - cup_position)
         radius = float(np.hypot(in_cup[0], in_cup[1]))
-        spoon_face_tilt = np.arccos(np.clip(data.xmat[self._body["spoon"]][8], -1.0, 1.0))
-        if (s.spoon_loaded and radius < CUP_INNER_RADIUS - 0.01 and spoon_face_tilt > p.spoon_tip
+        spoon_face_tilted = data.xmat[self._body["spoon"]][8] < np.cos(p.spoon_tip)  # tilt > spoon_tip
+        if (s.spoon_loaded and radius < CUP_INNER_RADIUS - 0.01 and spoon_face_tilted
                 and CUP_RIM_HEIGHT - 0.03 < in_cup[2] < CUP_RIM_HEIGHT + 0.1):
             s.spoon_loaded = False
             s.sugar_spoonfuls += 1
@@ -194,6 +196,7 @@ class TeaEffects:
         for label in SUBTASKS:
             if label in labels:
                 self._latch(label, True)
+        self._shown = None
         self._show(model)
 
     def task_state(self) -> dict[str, bool]:
@@ -230,8 +233,8 @@ class TeaEffects:
                       cup_rotation: np.ndarray) -> np.ndarray | None:
         """The vessel's lip in the cup's frame when it pours into the cup, else None."""
         position, rotation = self._pose(data, vessel)
-        tilt = np.arccos(np.clip(rotation[2, 2], -1.0, 1.0))
-        if tilt < self.parameters.pour_tilt or rotation[2, 0] >= 0.0:  # spout (local x) must point down
+        upright = rotation[2, 2] > np.cos(self.parameters.pour_tilt)  # tilted less than pour_tilt
+        if upright or rotation[2, 0] >= 0.0:  # spout (local x) must point down
             return None
         lip_in_cup = cup_rotation.T @ (position + rotation @ lip - cup_position)
         over_opening = np.hypot(lip_in_cup[0], lip_in_cup[1]) < CUP_INNER_RADIUS - 0.01
@@ -241,6 +244,11 @@ class TeaEffects:
 
     def _show(self, model: mujoco.MjModel, stream: np.ndarray | None = None) -> None:
         s = self.state
+        shown = (s.oven_on, s.water_height, s.milk_height, s.steep, s.spoon_loaded, s.sugar_spoonfuls > 0, s.pouring,
+                 None if stream is None else tuple(stream))
+        if shown == self._shown:
+            return
+        self._shown = shown
         set_oven_indicator(model, s.oven_on)
         set_cup_liquid_level(model, s.liquid_height)
         colour = WATER_RGBA + s.steep * (TEA_RGBA - WATER_RGBA)

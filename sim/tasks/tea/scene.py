@@ -11,8 +11,13 @@ names from the table file are kept as they are (``cup``, ``oven_knob``, ``demo``
 
 Grasps are weld equalities, one per gripper and graspable body (:data:`GRASPABLE`), all off in the
 model: :func:`attach_grasp` switches one on where the object is at that instant (the fingers
-have closed on it), :func:`release_grasp` switches it off. Fingers still touch what they hold;
-the weld only stops a held object slipping, the way a firm human grip does.
+have closed on it), :func:`release_grasp` switches it off. While the weld holds, the held body's
+contacts with the fingers are off (the weld is the grip, the way a firm human grip does not
+slip) and every other contact of it stays: every collision geom but the fingers' carries a
+second contact bit, :data:`HELD_CONTACT_BIT`, and a held body keeps that bit alone. The
+fingers' contacts with a welded body only fought the weld: in pouring water, with both hands
+holding, they doubled the constraint rows and made each physics step 1.7 times as costly as
+with the hands empty (``benchmarks/profile_tea.py``); without them it is about 1.1 times.
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ RIGHT_GRIPPER_ACTUATOR = f"{ROBOT_PREFIX}right_gripper"
 TEA_OBJECTS = ("pitcher", "cup", "sugar_bowl", "spoon", "milk_jug", "teabag")
 ARMS = ("left", "right")
 GRASPABLE = ("pitcher", "cup", "spoon", "milk_jug", "teabag", "oven_knob")
+FREE_CONTACT_BIT = 1  # the contact bit of every collision geom (MuJoCo's default contype and conaffinity)
+HELD_CONTACT_BIT = 2  # also on every collision geom but the fingers': what a held body still touches
 GRIPPER_OPEN = 0.035
 GRIPPER_CLOSED = 0.0
 CAMERAS = ("demo", "overhead")
@@ -107,6 +114,7 @@ def build_tea_spec(
     # qpos from where the layout put them when the spec is compiled.
     spec.key(ROBOT_PREFIX + HOME_KEY).name = HOME_KEY
     _add_grasp_welds(spec)
+    _add_held_contact_bit(spec)
     if rng is not None:
         _randomize(spec, rng, randomization)
     spec.compile()  # fixes the home key on this layout
@@ -151,8 +159,26 @@ def _add_grasp_welds(spec: mujoco.MjSpec) -> None:
                               active=False, solref=[0.01, 1.0])
 
 
+def _add_held_contact_bit(spec: mujoco.MjSpec) -> None:
+    fingers = {f"{ROBOT_PREFIX}{arm}_finger_{i}" for arm in ARMS for i in (1, 2)}
+    for body in spec.bodies:
+        if body.name in fingers:
+            continue
+        for geom in body.geoms:
+            if geom.contype or geom.conaffinity:
+                geom.contype |= HELD_CONTACT_BIT
+                geom.conaffinity |= HELD_CONTACT_BIT
+
+
+def _set_free_contacts(model: mujoco.MjModel, body: str, free: bool) -> None:
+    """Give ``body``'s collision geoms the free contact bit (``free``) or take it away (held: no fingers)."""
+    geoms = np.flatnonzero((model.geom_bodyid == model.body(body).id) & ((model.geom_contype & HELD_CONTACT_BIT) > 0))
+    for field in (model.geom_contype, model.geom_conaffinity):
+        field[geoms] = HELD_CONTACT_BIT | (FREE_CONTACT_BIT if free else 0)
+
+
 def attach_grasp(model: mujoco.MjModel, data: mujoco.MjData, arm: str, body: str) -> None:
-    """Weld ``body`` to the ``arm`` gripper in their present relative pose."""
+    """Weld ``body`` to the ``arm`` gripper in their present relative pose; its contacts with the fingers go off."""
     weld = model.equality(grasp_weld_name(arm, body)).id
     hand, held = model.body(gripper_body(arm)).id, model.body(body).id
     hand_quat_inverse, relative_quat = np.empty(4), np.empty(4)
@@ -163,12 +189,16 @@ def attach_grasp(model: mujoco.MjModel, data: mujoco.MjData, arm: str, body: str
     model.eq_data[weld, 3:6] = data.xmat[hand].reshape(3, 3).T @ (data.xpos[held] - data.xpos[hand])
     model.eq_data[weld, 6:10] = relative_quat
     data.eq_active[weld] = 1
+    _set_free_contacts(model, body, free=False)
 
 
 def release_grasp(model: mujoco.MjModel, data: mujoco.MjData, arm: str) -> None:
-    """Switch off every grasp weld of the ``arm`` gripper."""
+    """Switch off every grasp weld of the ``arm`` gripper; what it held touches the fingers again."""
     for body in GRASPABLE:
-        data.eq_active[model.equality(grasp_weld_name(arm, body)).id] = 0
+        weld = model.equality(grasp_weld_name(arm, body)).id
+        if data.eq_active[weld]:
+            data.eq_active[weld] = 0
+            _set_free_contacts(model, body, free=True)
 
 
 def held_body(model: mujoco.MjModel, data: mujoco.MjData, arm: str) -> str | None:

@@ -2,7 +2,7 @@
 
 Targets between keyframes follow mink's SE(3) interpolation (``SE3.interpolate``, a screw motion)
 under the minimum-jerk timing law, so the tool starts and stops each keyframe at rest, as a
-taught motion does. Each control tick one differential-IK step is solved with a
+taught motion does. Each IK interval (20 ms in :class:`~sim.tasks.tea.world.TeaWorld`) one differential-IK step is solved with a
 :class:`mink.FrameTask` per tool site, a :class:`mink.PostureTask` towards home, configuration
 and velocity limits and a :class:`mink.CollisionAvoidanceLimit` between the arms and against the
 table top; the joint angles it integrates are the position servos' commands.
@@ -93,6 +93,8 @@ class DualArmTracker:
         self.frame_tasks = {arm: mink.FrameTask(tool_site(arm), "site", position_cost=config.position_cost,
                                                 orientation_cost=config.orientation_cost) for arm in ARMS}
         self._arm_qpos = {arm: np.array([self._qpos_address[j] for j in arm_joints(arm)]) for arm in ARMS}
+        self.command_joints = tuple(joint for arm in ARMS for joint in arm_joints(arm))  # the servos' joints
+        self.command_qpos = np.array([self._qpos_address[j] for j in self.command_joints])  # their place in q
         self._arm_dofs = {arm: np.array([int(self.model.jnt_dofadr[self.model.joint(j).id]) for j in arm_joints(arm)])
                           for arm in ARMS}
         self._posture_cost = np.full(self.model.nv, config.posture_cost)
@@ -157,11 +159,6 @@ class DualArmTracker:
             self._posture_target[qpos] = arm_q
         self.posture.set_cost(self._posture_cost)
         self.posture.set_target(self._posture_target)
-
-    def joint_commands(self) -> dict[str, float]:
-        """The commanded angle of every arm joint, by scene name."""
-        q = self.configuration.q
-        return {joint: float(q[self._qpos_address[joint]]) for arm in ARMS for joint in arm_joints(arm)}
 
     def commanded_pose(self, arm: str) -> mink.SE3:
         """Where the commanded joint angles put the ``arm`` tool site."""

@@ -4,9 +4,19 @@
 ``step()`` until ``skill_running`` is false (or ``run_skill``), with ``task_state()`` read from
 the simulator's effects (:mod:`sim.tasks.tea.effects`), never from the skills' word.
 
-Timing: the control tick is 1/:data:`TeaWorld.CONTROL_HZ` = 4 ms, two 2 ms physics steps: one IK
-solve and one set of position commands per tick (250 Hz, whole physics steps; 200 Hz would be
-2.5 steps).
+Timing: the control tick is 1/:data:`TeaWorld.CONTROL_HZ` = 4 ms, two 2 ms physics steps, and the
+servos get a new set of position commands every tick (250 Hz, whole physics steps; 200 Hz would
+be 2.5 steps). The IK runs once an interval of :data:`TeaWorld.TICKS_PER_SOLVE` ticks (40 ms,
+25 Hz): each solve aims at the targets of the interval's end, and the ticks in between command
+joint angles and gripper openings interpolated linearly towards that solve's. The targets are
+minimum-jerk curves, smooth on that scale, and one solve where ten were tracks as closely
+(measured from random starts: mean error 3.9 mm against 4.3 with the IK at 250 Hz, the largest
+20 mm against 21; the servos now get the command of the tick's end, not of its start).
+``benchmarks/profile_tea.py`` showed the 250 Hz IK as the largest cost after the physics. The
+tracking error is still measured every tick (the tool's position after the tick against the
+target at the tick's start, the target's position interpolated between the solves'), checked at
+the interval's end; the effects are read at each interval's end and when a skill ends (every
+40 ms: pouring, steeping and stirring accumulate over the interval as they did tick by tick).
 
 A skill resolves its keyframes against the objects' poses when it starts, checks that the objects
 stand upright, that no gripper still holds something and that the IK reaches every keyframe, and
@@ -98,6 +108,27 @@ class _Segment:
 
 
 @dataclass
+class _Interval:
+    """One IK interval: the servo commands and tool targets at its start and end, interpolated per tick."""
+
+    start_tick: int
+    commands: tuple[np.ndarray, np.ndarray]  # the arm joints' then the grippers' commands, at start and end
+    positions: tuple[np.ndarray, np.ndarray]  # tool target positions (arms, 3)
+
+    @staticmethod
+    def hold(tick: int, commands: np.ndarray, positions: np.ndarray) -> "_Interval":
+        return _Interval(tick, (commands, commands), (positions, positions))
+
+    def commands_at(self, share: float) -> np.ndarray:
+        start, end = self.commands
+        return start + share * (end - start)
+
+    def positions_at(self, share: float) -> np.ndarray:
+        start, end = self.positions
+        return start + share * (end - start)
+
+
+@dataclass
 class _RunningSkill:
     label: str
     start_s: float
@@ -106,11 +137,12 @@ class _RunningSkill:
     tremor_amplitude: float
     tremor_hz: float
     tremor_phase: np.ndarray  # (arms, axes, 2)
-    events_done: set = field(default_factory=set)
+    events: list = field(default_factory=list)  # (skill time, arm, segment): releases at starts, grasps at ends
+    events_done: int = 0
     errors: list = field(default_factory=list)
     ik_stall_s: dict = field(default_factory=lambda: dict.fromkeys(ARMS, 0.0))
     follow_stall_s: dict = field(default_factory=lambda: dict.fromkeys(ARMS, 0.0))
-    no_solution_ticks: int = 0
+    no_solution_s: float = 0.0
     homing_from: dict = field(default_factory=dict)  # (arm, keyframe index) -> joint angles at its start
 
 
@@ -129,6 +161,7 @@ class TeaWorld:
 
     CONTROL_HZ = 250
     PHYSICS_STEPS_PER_TICK = 2
+    TICKS_PER_SOLVE = 10  # one IK solve per 10 ticks: 25 Hz (see the module docstring)
 
     def __init__(self, layout_rng: np.random.Generator | None = None, rng: np.random.Generator | None = None,
                  tracker_config: TrackerConfig = TrackerConfig()):
@@ -143,14 +176,26 @@ class TeaWorld:
         robot_joints = [self.model.joint(j).name for j in range(self.model.njnt)
                         if self.model.joint(j).name.startswith(ROBOT_PREFIX)]
         self.tracker = DualArmTracker({j: float(self.data.joint(j).qpos[0]) for j in robot_joints}, tracker_config)
-        self._arm_actuators = {joint: self.model.actuator(joint).id for arm in ARMS for joint in arm_joints(arm)}
-        self._gripper_actuators = {arm: self.model.actuator(gripper_actuator(arm)).id for arm in ARMS}
+        # The actuators the interval commands: the arm joints' (the tracker's command_joints), the grippers'.
+        self._actuators = np.array([self.model.actuator(name).id for name in
+                                    (*self.tracker.command_joints, *(gripper_actuator(arm) for arm in ARMS))])
+        self._tool_sites = [self.model.site(tool_site(arm)).id for arm in ARMS]
         self._home_tool = {arm: self._site_pose(tool_site(arm)) for arm in ARMS}
-        self._targets = dict(self._home_tool)
-        self._gripper = {arm: GRIPPER_OPEN for arm in ARMS}
+        self._targets = dict(self._home_tool)  # where the present IK interval takes each tool
+        self._gripper = {arm: GRIPPER_OPEN for arm in ARMS}  # and each gripper
+        # While a weld holds, the fingers do not touch the held body (scene.attach_grasp): their
+        # servos stay at the opening they had closed to, not at the keyframes' "closed".
+        self._held_opening = dict.fromkeys(ARMS, GRIPPER_CLOSED)
+        self._finger_qpos = {arm: int(self.model.jnt_qposadr[self.model.actuator_trnid[
+            self.model.actuator(gripper_actuator(arm)).id, 0]]) for arm in ARMS}
+        self._tick = 0
+        self._interval = _Interval.hold(0, self._commands(), np.array([self._targets[arm].translation() for arm in ARMS]))
         self._pads = {arm: finger_pad_geoms(self.model, arm) for arm in ARMS}
         self.effects = TeaEffects(self.model)
         self.effects.reset(self.model, self.data)
+        self._effects_time = self.t
+        self._tool_trace = np.empty((self.TICKS_PER_SOLVE, len(ARMS), 3))  # tool positions after each tick
+        self._traced = 0
         self._skill: _RunningSkill | None = None
         self._result: SkillResult | None = None
 
@@ -187,27 +232,36 @@ class TeaWorld:
             return
         duration = max(s.end for arm_segments in segments.values() for s in arm_segments)
         phases = self.rng.uniform(0.0, 2 * np.pi, size=(len(ARMS), 3, 2))
+        events = sorted(((segment.start if segment.releases else segment.end, arm, segment)
+                         for arm in ARMS for segment in segments[arm] if segment.releases or segment.grasp),
+                        key=lambda event: event[0])
         self._skill = _RunningSkill(label, self.t, duration + SETTLE_S, segments, style.tremor_m,
-                                    style.tremor_hz, phases)
+                                    style.tremor_hz, phases, events)
 
     def step(self) -> None:
-        """Advance one control tick: IK, position commands, physics steps, effects."""
+        """Advance one control tick: grasps, IK (at an interval's start), position commands, physics
+        steps, effects and the following check (at an interval's end)."""
         skill = self._skill
         failure = None
         if skill is not None:
             elapsed = self.t - skill.start_s
-            failure = self._skill_targets(skill, elapsed)
-            if failure is None:
-                failure = self._track(skill)
-        for arm in ARMS:
-            self.data.ctrl[self._gripper_actuators[arm]] = self._gripper[arm]
-        for _ in range(self.PHYSICS_STEPS_PER_TICK):
-            mujoco.mj_step(self.model, self.data)
-        self.effects.update(self.model, self.data, self.dt)
+            failure = self._skill_events(skill, elapsed)
+            if failure is None and self._tick % self.TICKS_PER_SOLVE == 0:
+                failure = self._solve_interval(skill, elapsed)
+        self.data.ctrl[self._actuators] = self._interval.commands_at(self._share(self._tick + 1))  # for the tick's end
+        mujoco.mj_step(self.model, self.data, self.PHYSICS_STEPS_PER_TICK)
+        self._tick += 1
+        if skill is not None:
+            self._tool_trace[self._traced] = self.data.site_xpos[self._tool_sites]
+            self._traced += 1
+        ending = skill is not None and (failure is not None or self.t - skill.start_s >= skill.duration)
+        if self._tick % self.TICKS_PER_SOLVE == 0 or ending:
+            self.effects.update(self.model, self.data, self.t - self._effects_time)
+            self._effects_time = self.t
+            if skill is not None and failure is None:
+                failure = self._check_following(skill)
         if skill is None:
             return
-        if failure is None:
-            failure = self._check_following(skill)
         if failure is not None:
             self._finish(skill, False, failure)
         elif self.t - skill.start_s >= skill.duration:
@@ -256,9 +310,20 @@ class TeaWorld:
         return self.effects.timeline()
 
     def gripper_poses(self) -> dict[str, dict[str, np.ndarray]]:
-        """Each tool site's target and actual pose as 4x4 matrices, and the gripper command (m)."""
-        return {arm: {"target": self._targets[arm].as_matrix(), "actual": self._site_pose(tool_site(arm)).as_matrix(),
-                      "gripper": np.array(self._gripper[arm])} for arm in ARMS}
+        """Each tool site's target and actual pose as 4x4 matrices, and the gripper command (m).
+
+        The target is the present one: its position interpolated in the IK interval, its
+        orientation the interval's end (at most 20 ms ahead)."""
+        share = self._share(self._tick)
+        grippers = self._interval.commands_at(share)[-len(ARMS):]
+        positions = self._interval.positions_at(share)
+        poses = {}
+        for a, arm in enumerate(ARMS):
+            target = self._targets[arm].as_matrix()
+            target[:3, 3] = positions[a]
+            poses[arm] = {"target": target, "actual": self._site_pose(tool_site(arm)).as_matrix(),
+                          "gripper": np.array(grippers[a])}
+        return poses
 
     def object_poses(self) -> dict[str, list[float]]:
         """Position and quaternion (w, x, y, z) of each free object and of the oven knob's angle."""
@@ -268,9 +333,19 @@ class TeaWorld:
         return poses
 
     def tracking_error(self) -> dict[str, float]:
-        """Each tool site's present distance from its target, metres."""
-        return {arm: float(np.linalg.norm(self.data.site(tool_site(arm)).xpos - self._targets[arm].translation()))
-                for arm in ARMS}
+        """Each tool site's distance from its target of the last tick (the target at the tick's start), metres."""
+        positions = self._interval.positions_at(self._share(self._tick - 1))
+        errors = np.linalg.norm(self.data.site_xpos[self._tool_sites] - positions, axis=1)
+        return dict(zip(ARMS, errors.tolist()))
+
+    def _commands(self) -> np.ndarray:
+        """The servo commands of the tracker's joint angles and the gripper openings (in ``_actuators`` order)."""
+        return np.concatenate([self.tracker.configuration.q[self.tracker.command_qpos],
+                               [max(self._gripper[arm], self._held_opening[arm]) for arm in ARMS]])
+
+    def _share(self, tick: int) -> float:
+        """How far through the present IK interval ``tick``'s start is (0..1)."""
+        return min(1.0, max(0.0, (tick - self._interval.start_tick) / self.TICKS_PER_SOLVE))
 
     # Skill internals.
 
@@ -333,22 +408,36 @@ class TeaWorld:
                             f"{position * 100:.1f} cm, {np.degrees(rotation):.0f} deg")
         return ""
 
-    def _skill_targets(self, skill: _RunningSkill, elapsed: float) -> str | None:
-        """Set each arm's target and gripper command at ``elapsed``; grasps and releases happen here."""
+    def _skill_events(self, skill: _RunningSkill, elapsed: float) -> str | None:
+        """The grasps and releases due at ``elapsed`` (checked every tick)."""
+        while skill.events_done < len(skill.events) and elapsed >= skill.events[skill.events_done][0]:
+            _, arm, segment = skill.events[skill.events_done]
+            skill.events_done += 1
+            if segment.releases:
+                release_grasp(self.model, self.data, arm)
+                self._held_opening[arm] = GRIPPER_CLOSED
+            if segment.grasp:
+                miss = self._grasp_miss(arm, segment.grasp)
+                if miss:
+                    return f"grasp failed at keyframe {segment.index} ({segment.note!r}): {miss}"
+                attach_grasp(self.model, self.data, arm, segment.grasp)
+                self._hold_opening(arm)
+        return None
+
+    def _hold_opening(self, arm: str) -> None:
+        """Keep the ``arm`` gripper's servo at its present opening while it holds (see ``_held_opening``)."""
+        opening = float(self.data.qpos[self._finger_qpos[arm]])
+        self._held_opening[arm] = opening
+        command = len(self.tracker.command_joints) + ARMS.index(arm)
+        for commands in self._interval.commands:
+            commands[command] = max(commands[command], opening)
+
+    def _skill_targets(self, skill: _RunningSkill, elapsed: float) -> None:
+        """Set each arm's tool target and gripper command of ``elapsed`` (an arm not started keeps its own)."""
         for a, arm in enumerate(ARMS):
             arm_segments = skill.segments[arm]
             if not arm_segments:
                 continue
-            for segment in arm_segments:
-                if segment.releases and elapsed >= segment.start and ("release", segment.index) not in skill.events_done:
-                    release_grasp(self.model, self.data, arm)
-                    skill.events_done.add(("release", segment.index))
-                if segment.grasp and elapsed >= segment.end and ("grasp", segment.index) not in skill.events_done:
-                    skill.events_done.add(("grasp", segment.index))
-                    miss = self._grasp_miss(arm, segment.grasp)
-                    if miss:
-                        return f"grasp failed at keyframe {segment.index} ({segment.note!r}): {miss}"
-                    attach_grasp(self.model, self.data, arm, segment.grasp)
             current = next((s for s in arm_segments if s.start <= elapsed < s.end), None)
             if current is None:
                 done = [s for s in arm_segments if s.end <= elapsed]
@@ -374,7 +463,6 @@ class TeaWorld:
                 target = mink.SE3.from_rotation_and_translation(target.rotation(), target.translation() + offset)
             self._targets[arm] = target
             self._gripper[arm] = gripper
-        return None
 
     def _grasp_miss(self, arm: str, body: str) -> str:
         """Why the ``arm`` gripper's pads do not hold ``body`` (empty when both touch it)."""
@@ -388,32 +476,51 @@ class TeaWorld:
                     f"(at most {GRASP_DISTANCE * 1000:.0f} mm)")
         return ""
 
-    def _track(self, skill: _RunningSkill) -> str | None:
+    def _solve_interval(self, skill: _RunningSkill, elapsed: float) -> str | None:
+        """Start an IK interval: one solve towards the targets of its end; the servos follow by interpolation."""
+        horizon = self.TICKS_PER_SOLVE * self.dt
+        start = self._interval.commands_at(1.0), self._interval.positions_at(1.0)
+        self._skill_targets(skill, elapsed + horizon)
+        positions = np.array([self._targets[arm].translation() for arm in ARMS])
         try:
-            residual = self.tracker.track(self._targets, self.dt)
-        except mink.NoSolutionFound:
-            skill.no_solution_ticks += 1
-            if skill.no_solution_ticks * self.dt > 0.1:
+            residual = self.tracker.track(self._targets, horizon)
+        except mink.NoSolutionFound:  # the arms hold their commands; the grippers go on
+            skill.no_solution_s += horizon
+            end = start[0].copy()
+            end[-len(ARMS):] = self._commands()[-len(ARMS):]
+            self._interval = _Interval(self._tick, (start[0], end), (start[1], positions))
+            if skill.no_solution_s > 0.1:
                 return "cannot converge: the IK problem has no solution (limits conflict)"
             return None
-        skill.no_solution_ticks = 0
-        for joint, angle in self.tracker.joint_commands().items():
-            self.data.ctrl[self._arm_actuators[joint]] = angle
+        skill.no_solution_s = 0.0
+        self._interval = _Interval(self._tick, (start[0], self._commands()), (start[1], positions))
         for arm in ARMS:
-            skill.ik_stall_s[arm] = skill.ik_stall_s[arm] + self.dt if residual[arm] > IK_STALL[0] else 0.0
+            skill.ik_stall_s[arm] = skill.ik_stall_s[arm] + horizon if residual[arm] > IK_STALL[0] else 0.0
             if skill.ik_stall_s[arm] > IK_STALL[1]:
                 return (f"cannot converge: the {arm} arm's IK stays {residual[arm] * 100:.1f} cm from its target "
                         f"({self._current_note(skill, arm)!r})")
         return None
 
     def _check_following(self, skill: _RunningSkill) -> str | None:
-        errors = self.tracking_error()
-        moving = [arm for arm in ARMS if skill.segments[arm]]
-        skill.errors.append([errors[arm] for arm in moving])
-        for arm in moving:
-            skill.follow_stall_s[arm] = skill.follow_stall_s[arm] + self.dt if errors[arm] > FOLLOW_STALL[0] else 0.0
-            if skill.follow_stall_s[arm] > FOLLOW_STALL[1]:
-                return (f"cannot follow: the {arm} tool stays {errors[arm] * 100:.1f} cm from its target "
+        """The tracking errors of the ticks since the last check (each tick's tool position against
+        the target at the tick's start), kept for the result; fails an arm that stays far too long."""
+        count, self._traced = self._traced, 0
+        if count == 0:
+            return None
+        ticks = np.arange(self._tick - count, self._tick)
+        shares = np.clip((ticks - self._interval.start_tick) / self.TICKS_PER_SOLVE, 0.0, 1.0)
+        start, end = self._interval.positions
+        targets = start + shares[:, None, None] * (end - start)
+        errors = np.linalg.norm(self._tool_trace[:count] - targets, axis=2)  # (ticks, arms)
+        moving = [a for a, arm in enumerate(ARMS) if skill.segments[arm]]
+        skill.errors.extend(errors[:, moving].tolist())
+        for a in moving:
+            arm, far = ARMS[a], errors[:, a] > FOLLOW_STALL[0]
+            near = np.flatnonzero(~far)
+            stall = skill.follow_stall_s[arm] + count * self.dt if len(near) == 0 else (count - 1 - near[-1]) * self.dt
+            skill.follow_stall_s[arm] = stall
+            if stall > FOLLOW_STALL[1]:
+                return (f"cannot follow: the {arm} tool stays {errors[-1, a] * 100:.1f} cm from its target "
                         f"({self._current_note(skill, arm)!r}); something blocks it")
         return None
 
@@ -427,5 +534,12 @@ class TeaWorld:
         self._result = SkillResult(skill.label, success, reason, skill.start_s, self.t,
                                    float(errors.mean()), float(errors.max()))
         self._skill = None
+        # The servos stay where this tick left them (a failed skill stops where it is).
+        share = self._share(self._tick)
+        commands = self._interval.commands_at(share)
+        self._interval = _Interval.hold(self._tick, commands, self._interval.positions_at(share))
+        q = self.tracker.configuration.q.copy()
+        q[self.tracker.command_qpos] = commands[:-len(ARMS)]
+        self.tracker.configuration.update(q)
         for arm in ARMS:
             self.tracker.set_joint_target(arm, None)
