@@ -81,10 +81,7 @@ class RolloutRecorder(EpisodeHook):
                 rec.scalar(t, f"policy/candidates/{event}", posterior)
             for name, value in before.scalars.items():
                 rec.scalar(t, f"policy/{name}", value)
-            import rerun as rr
-
-            rec.at(t)
-            rec.stream.log(f"{rec.prefix}/policy/state", rr.TextDocument(before.text, media_type="text/markdown"))
+            rec.document(t, "policy/state", before.text)
         for decision in decisions:
             rec.text(decision.time_s, "policy/decisions", format_decision(decision, before))
 
