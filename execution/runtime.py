@@ -118,6 +118,9 @@ class EpisodeHook:
                decisions: list[Decision]) -> None:
         pass
 
+    def observer_scores(self, window: PerceptionWindow, scores: dict[str, float]) -> None:
+        """The figures behind the observer's class of ``window`` (:meth:`Observer.scores`), when it has any."""
+
     def finish(self, session: Session) -> None:
         pass
 
@@ -166,8 +169,11 @@ def run_closed_loop(session: Session, policy: Policy, observer: AnyObserver,
         before = policy.snapshot(window.end_s) if snapshots else None
         taken = len(policy.decisions)
         action = policy.step(ObservationWindow(window.start_s, window.end_s, observed, window))
+        scores = observer.scores() if hooks and hasattr(observer, "scores") else {}
         for hook in hooks:
             hook.window(window, observed, true_class, before, policy.decisions[taken:])
+            if scores:
+                hook.observer_scores(window, scores)
         if action is not None:
             posterior = policy.decisions[-1].posterior
             trace.decisions.append({"t": round(window.end_s, 6), "action": action, "posterior": round(posterior, 6)})

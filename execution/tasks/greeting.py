@@ -254,7 +254,12 @@ def format_table_i(rows: list[dict[str, Any]]) -> str:
 
 
 class GreetingRecorder(RolloutRecorder):
-    """A greeting rollout: adds the robot's actions and the participant's response as lanes."""
+    """A greeting rollout: adds the robot's actions and the participant's response as lanes, and,
+    with learned perception, each modality's class probabilities beside the fused observation."""
+
+    def observer_scores(self, window: PerceptionWindow, scores: dict[str, float]) -> None:
+        for name, value in scores.items():
+            self.recorder.scalar(window.end_s, f"perception/{name}", value)
 
     def finish(self, session: GreetingSession) -> None:
         self.lane("timeline/robot", [(a.label, a.start_s, a.end_s) for a in session.world.actions])

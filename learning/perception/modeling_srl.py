@@ -82,6 +82,10 @@ class WindowSet:
     spectrogram: np.ndarray
     labels: np.ndarray
     episodes: np.ndarray  # the episode index of each window
+    # The audio network's target: the window's class, except that a human window of a response
+    # nobody can hear (a gesture without speech) is NULL: sound cannot tell a silent wave from
+    # silence, and training the audio on those windows taught it to hedge on every quiet one.
+    audio_labels: np.ndarray | None = None
 
 
 def read_episode_media(episode: Episode) -> tuple[np.ndarray, np.ndarray, int]:
@@ -108,20 +112,29 @@ def episode_windows(episode: Episode, fps: float, config: SrlConfig,
     flows = window_flow(frames, spec.size)  # flows[k - 1]: from frame k - 1 to frame k
     segments = [(s.actor, s.start_s, s.end_s) for s in episode.segments]
     per_window = int(round(config.window_frames / fps * rate))
-    flow_windows, spectrograms, labels = [], [], []
+    heard = audible_response(episode)
+    flow_windows, spectrograms, labels, audio_labels = [], [], [], []
     for first in range(0, len(frames) - config.window_frames + 1, config.stride_frames):
         start, end = first / fps, (first + config.window_frames) / fps
         flow_windows.append(flows[first:first + config.window_frames - 1])
         begin = int(round(start * rate))
         spectrograms.append(window_spectrogram(sound[begin:begin + per_window], config.window_frames, spec)[:, None])
         labels.append(OBSERVATION_CLASSES.index(window_class(segments, start, end, config.min_overlap_frames / fps)))
+        audio_labels.append(NULL if labels[-1] == HUMAN and not heard else labels[-1])
     return WindowSet(np.stack(flow_windows), np.stack(spectrograms), np.array(labels),
-                     np.full(len(labels), episode.index))
+                     np.full(len(labels), episode.index), np.array(audio_labels))
+
+
+def audible_response(episode: Episode) -> bool:
+    """Whether the episode's human events can be heard: the greeting's ``response_modalities``
+    include speech (an episode that does not say is taken as audible)."""
+    modalities = episode.meta.get("response_modalities")
+    return not isinstance(modalities, list) or "speech" in modalities
 
 
 def concatenate(sets: Sequence[WindowSet]) -> WindowSet:
     return WindowSet(*(np.concatenate([getattr(s, name) for s in sets])
-                       for name in ("flow", "spectrogram", "labels", "episodes")))
+                       for name in ("flow", "spectrogram", "labels", "episodes", "audio_labels")))
 
 
 class SrlPerception:
@@ -336,8 +349,8 @@ def train_perception(train: Sequence[Episode], validation: Sequence[Episode], fp
     video, audio = _networks(config)
     _fit(video, normalise_flow(tr.flow), tr.labels, normalise_flow(va.flow), va.labels, config, "video", report,
          mirror_axis=4 if config.mirror else None)
-    _fit(audio, normalise_mel(tr.spectrogram), tr.labels, normalise_mel(va.spectrogram), va.labels, config, "audio",
-         report, mirror_axis=None)
+    _fit(audio, normalise_mel(tr.spectrogram), tr.audio_labels, normalise_mel(va.spectrogram), va.audio_labels,
+         config, "audio", report, mirror_axis=None)
     perception = SrlPerception(config, video, audio, normalisation, {"kind": "rule"}, {})
     train_video, train_audio = perception.probabilities(tr.flow, tr.spectrogram)
     valid_video, valid_audio = perception.probabilities(va.flow, va.spectrogram)
@@ -355,6 +368,7 @@ def train_perception(train: Sequence[Episode], validation: Sequence[Episode], fp
         "fusion_accuracy": accuracy, "fusion": chosen,
         "per_class": {"video": per_class_accuracy(va.labels, valid_video.argmax(1)),
                       "audio": per_class_accuracy(va.labels, valid_audio.argmax(1)),
+                      "audio_heard": per_class_accuracy(va.audio_labels, valid_audio.argmax(1)),
                       "fused": per_class_accuracy(va.labels, fused)},
         "confusion": {"video": confusion(va.labels, valid_video.argmax(1)),
                       "audio": confusion(va.labels, valid_audio.argmax(1)),
@@ -381,3 +395,10 @@ class LearnedObserver(Observer):
         observed, video, audio = self.perception.classify(window)
         self.last = (video, audio)
         return observed
+
+    def scores(self) -> dict[str, float]:
+        """Each network's probability of each class for the last window."""
+        if self.last is None:
+            return {}
+        return {f"{modality}/{name}": float(p) for modality, probabilities in zip(("video", "audio"), self.last)
+                for name, p in zip(OBSERVATION_CLASSES, probabilities)}

@@ -16,3 +16,8 @@ class Observer(ABC):
 
     def reset(self) -> None:
         """Forget the previous episode (an observer with memory overrides this)."""
+
+    def scores(self) -> dict[str, float]:
+        """Named figures behind the last class it returned, for the recorders (a learned observer:
+        each modality's probability of each class, ``"video/HUMAN"``); none by default."""
+        return {}

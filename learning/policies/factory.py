@@ -17,6 +17,7 @@ from learning.policies.pretrained import Policy
 # type -> "module:Class"; imported on first use so that the CLI starts without torch.
 POLICY_CLASSES: dict[str, str] = {
     "itbn": "learning.policies.modeling_itbn:ItbnPolicy",
+    "reactive": "learning.policies.modeling_reactive:ReactivePolicy",
     "drqn": "learning.policies.modeling_drqn:DrqnPolicy",
 }
 DEFAULT_POLICY = "itbn"

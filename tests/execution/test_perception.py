@@ -67,21 +67,57 @@ def test_a_damaged_checkpoint_is_refused_in_one_line_naming_it(trained, tmp_path
     assert "\n" not in str(error.value)
 
 
-def test_the_learned_observer_in_the_loop_leaves_a_gaze_only_participant_unrewarded(trained, tmp_path):
+@pytest.fixture(scope="module")
+def model(trained, tmp_path_factory):
+    """An ITBN-RM of the fixture's dataset with the fixture's perception in its folder."""
     import shutil
 
+    dataset, _, folder, _ = trained
+    model = tmp_path_factory.mktemp("learned") / "model"
+    assert main(["train", "greeting", "--data", str(dataset.root), "--out", str(model)]) == 0
+    shutil.copytree(folder, model / "perception")
+    return model
+
+
+def test_the_learned_observer_in_the_loop_leaves_a_gaze_only_participant_unrewarded(model):
     from execution.rollout import rollout_seeds
     from execution.runtime import ObserverSpec
     from execution.tasks.greeting import TABLE_I_RESPONSES, run_greeting_episode
     from learning.policies.factory import make_policy
 
-    dataset, _, folder, _ = trained
-    model = tmp_path / "model"
-    assert main(["train", "greeting", "--data", str(dataset.root), "--out", str(model)]) == 0
-    shutil.copytree(folder, model / "perception")
     policy = make_policy(model, action_end="reported")
     index = TABLE_I_RESPONSES.index(("gaze",))  # Table I's last row: a participant who only looks
     record = run_greeting_episode(policy, index, rollout_seeds(3, index + 1)[index],
                                   ObserverSpec("learned", model=str(model)), 96, 72)
     assert record["response"] == "gaze" and "reward" not in record["actions"], record["actions"]
     assert record["windows"] > 10
+
+
+def test_the_recording_shows_each_modality_beside_the_fused_observation(model, tmp_path):
+    """Per window: the video's and the audio's probability of each class, the fused class, the truth."""
+    from rerun.chunk import RrdReader
+
+    from execution.rollout import rollout
+
+    path = tmp_path / "learned.rrd"
+    info = rollout("greeting", model, 1, tmp_path / "out", observer="learned", rerun_path=path, progress=False,
+                   width=96, height=72)
+    store = RrdReader(path).store()
+    root = "/episodes/000000/perception"
+    entities = set(store.schema().entity_paths())
+    for name in ("observed", "truth", *(f"{m}/{c}" for m in ("video", "audio") for c in ("ROBOT", "HUMAN", "NULL"))):
+        assert f"{root}/{name}" in entities, name
+    # One value per window for each class, and each modality's three add up to one.
+    values: dict[str, list[tuple[int, float]]] = {}
+    for chunk in store.stream():
+        name = str(chunk.entity_path)
+        if name.startswith((f"{root}/video/", f"{root}/audio/")):
+            batch = chunk.to_record_batch()
+            times = batch.column("sim_time").cast("int64").to_pylist()
+            values.setdefault(name, []).extend(zip(times, (row[0] for row in batch.column("Scalars:scalars").to_pylist())))
+    values = {name: [v for _, v in sorted(pairs)] for name, pairs in values.items()}
+    windows = info["per_episode"][0]["windows"]
+    assert all(len(v) == windows for v in values.values()), {k: len(v) for k, v in values.items()}
+    for modality in ("video", "audio"):
+        sums = np.sum([values[f"{root}/{modality}/{c}"] for c in ("ROBOT", "HUMAN", "NULL")], axis=0)
+        np.testing.assert_allclose(sums, 1.0, atol=1e-4)

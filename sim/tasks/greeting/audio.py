@@ -66,6 +66,16 @@ def utterance_duration(text: str) -> float:
     return syllable_count(text) * SYLLABLE_S + 0.1
 
 
+GREETING_SYLLABLES = ("hel", "lo", "ro", "bot", "hi", "hey")
+
+
+def greeting_words(duration_s: float) -> str:
+    """A greeting ("hel lo ro bot hi hey hel ...") of as many syllables as ``duration_s`` holds
+    at conversational pace (at least two)."""
+    count = max(2, int(round(duration_s / SYLLABLE_S)))
+    return " ".join(GREETING_SYLLABLES[k % len(GREETING_SYLLABLES)] for k in range(count))
+
+
 def _resonator(signal: np.ndarray, freq: float, bandwidth: float) -> np.ndarray:
     r = np.exp(-np.pi * bandwidth / SAMPLE_RATE)
     theta = 2 * np.pi * freq / SAMPLE_RATE

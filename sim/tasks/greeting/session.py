@@ -25,7 +25,7 @@ from sim.tasks.greeting.protocol import (
     ACTORS, Operator, Participant, ParticipantBehaviour, SessionPlan, action_duration, is_valid_response,
     utterance,
 )
-from sim.tasks.greeting.audio import ROBOT_VOICE, SoundTrack, synthesize, utterance_duration
+from sim.tasks.greeting.audio import ROBOT_VOICE, SoundTrack, greeting_words, synthesize, utterance_duration
 from sim.tasks.joint_motion import load_motions
 
 MOTIONS_DIR = Path(__file__).parent / "motions"  # the robot's keyframe gestures, as data
@@ -154,8 +154,10 @@ class GreetingWorld:
             targets[f"{prefix}{side}_elbow"] = 1.4 + swing
         if state.speaking and not self._speech_added:
             self._speech_added = True
-            start = self.behaviour.response_start
-            self.audio.add(synthesize("hel lo", p.voice, self.rng, 0.55), start + 0.1)
+            # The participant talks through the response, as the ground truth's speech event
+            # says: a greeting at conversational pace, as many syllables as the response holds.
+            start, end = self.behaviour.response_start + 0.1, self.behaviour.response_end
+            self.audio.add(synthesize(greeting_words(end - start), p.voice, self.rng, end - start), start)
         return targets
 
     def _blink(self) -> None:
