@@ -203,8 +203,8 @@ def episode_listening_windows(episode: Episode, fps: float, config: DrqnConfig) 
                       following.start_s - action.end_s))
     if not spans:
         return []
-    frames, sound, rate = read_episode_media(episode)
     depths, boxes = read_depth_media(episode)
+    frames, sound, rate = read_episode_media(episode)
     count = min(len(frames), len(depths))
     windows = []
     for indices, prompts_before, action, duration in spans:

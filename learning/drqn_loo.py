@@ -182,7 +182,7 @@ def plot_folds(metrics: dict[str, Any], path: Path) -> Path | None:
     figure, axes = plt.subplots(figsize=(max(4.0, 0.6 * len(folds) + 2), 3.2), dpi=120)
     axes.plot(x, [100 * f["accuracy"] for f in folds], "o-", color="black", label="DRQN, participant held out")
     axes.axhline(100 * metrics["mean_accuracy"], color="grey", label=f"mean {100 * metrics['mean_accuracy']:.1f}%")
-    axes.plot(x, [100 * f["random_accuracy"] for f in folds], "--", color="grey", alpha=0.7, label="random policy")
+    axes.plot(x, [100 * f["random_accuracy"] for f in folds], "s--", color="grey", alpha=0.7, label="random policy")
     axes.set_xticks(x, names, rotation=45, ha="right")
     axes.set_ylim(0, 100)
     axes.set_ylabel("accuracy (%)")

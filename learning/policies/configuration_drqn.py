@@ -37,9 +37,13 @@ class DrqnConfig:
     # Two stacked batch-normalised LSTM layers (Cooijmans et al.) of 128 units (the paper).
     lstm_units: int = 128
     lstm_layers: int = 2
+    # The normalisations' initial gain: Cooijmans et al. start at 0.1 to keep the gates off
+    # saturation over long training; ours starts at 1, since 0.1 learned next to nothing in the
+    # few epochs two cores allow (measured on the synthetic test rule).
+    batch_norm_gain: float = 1.0
     # Q-learning (the paper): discount 0.9, Adam, mini-batches of 10 demonstrations.
     gamma: float = 0.9
-    learning_rate: float = 1e-4  # ours (the paper does not say; Adam's common DQN rate)
+    learning_rate: float = 1e-3  # ours (the paper does not say; 1e-4 barely moved in the few updates we can afford)
     batch_size: int = 10
     # The paper trained 38 epochs; 11 folds of that do not fit the issue's 45 minutes on 2 cores,
     # so ours is fewer (the epochs of every fold and of the model are the same).
@@ -53,9 +57,10 @@ class DrqnConfig:
     # Loss on the Q-value of each experience's action: "huber" or "mse" (the paper's eq. 2).
     loss: str = "huber"
     # Frames: every frame_stride-th video frame of a listening window (ours: 15 / 6 = 2.5 frames a
-    # second), at most max_frames of them (the last ones), to fit the CPU budget.
+    # second), at most max_frames of them (the last 2.4 s, which hold the end of a response: the
+    # demonstrator rewards 0.4-1.2 s after it ends), to fit the CPU budget.
     frame_stride: int = 6
-    max_frames: int = 16
+    max_frames: int = 6
     # Audio: an FIR band-pass before the spectrogram (the paper's FIR noise filter; ours: 101 taps,
     # 100 Hz to 4 kHz, the band of speech), then spectral subtraction and a log-mel spectrogram as in
     # learning.perception.features; each frame's image is the last audio_context_frames frames of

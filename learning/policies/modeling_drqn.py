@@ -61,7 +61,9 @@ def build_network(config: DrqnConfig):
     from torch import nn
     from torch.nn import functional as F
 
-    def batch_norm(module: nn.BatchNorm1d, x: torch.Tensor) -> torch.Tensor:
+    def batch_norm(module, x: torch.Tensor) -> torch.Tensor:
+        if not isinstance(module, nn.BatchNorm1d):
+            return module(x)
         # A lone row has no batch statistics: use the running ones.
         if module.training and x.shape[0] < 2:
             return F.batch_norm(x, module.running_mean, module.running_var, module.weight, module.bias,
@@ -82,7 +84,7 @@ def build_network(config: DrqnConfig):
             self.input_norm, self.recurrent_norm = nn.BatchNorm1d(4 * units), nn.BatchNorm1d(4 * units)
             self.cell_norm = nn.BatchNorm1d(units)
             for norm in (self.input_norm, self.recurrent_norm, self.cell_norm):
-                nn.init.constant_(norm.weight, 0.1)  # Cooijmans et al.'s initial gain
+                nn.init.constant_(norm.weight, config.batch_norm_gain)
                 nn.init.zeros_(norm.bias)
 
         def forward(self, x: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -96,7 +98,9 @@ def build_network(config: DrqnConfig):
             outputs = []
             for t in range(steps):
                 rows = valid[:, t].nonzero().squeeze(1)
-                gates = gates_in[rows, t] + batch_norm(self.recurrent_norm, self.recurrent_weights(h[rows])) + self.bias
+                gates = gates_in[rows, t] + self.bias
+                if t > 0:  # h is 0 at the first step: normalising it would teach the statistics a variance of 0
+                    gates = gates + batch_norm(self.recurrent_norm, self.recurrent_weights(h[rows]))
                 i, f, g, o = gates.chunk(4, 1)
                 c_new = torch.sigmoid(f) * c[rows] + torch.sigmoid(i) * torch.tanh(g)
                 h_new = torch.sigmoid(o) * torch.tanh(batch_norm(self.cell_norm, c_new))
@@ -263,6 +267,11 @@ def dataset_windows(episodes: Sequence[Episode], fps: float, config: DrqnConfig,
     """The listening windows of every episode, in episode order."""
     from tqdm import tqdm
 
+    lacking = [e for e in episodes if not isinstance(e.meta.get("depth"), str)]
+    if lacking:
+        raise DatasetError(f"{lacking[0].path / 'meta.json'}: no depth stream; the DRQN reads depth and the head's "
+                           f"box (generate the dataset with `tlfd generate greeting --depth`)")
+
     windows: list[ListeningWindow] = []
     for episode in tqdm(episodes, desc=progress, unit="episode", disable=progress is None, leave=False):
         windows.extend(episode_listening_windows(episode, fps, config))
@@ -330,7 +339,7 @@ class DrqnModel:
             network.load_state_dict(torch.load(weights, weights_only=True))
         except FileNotFoundError:
             raise ModelError(f"{weights}: no such file") from None
-        except (RuntimeError, EOFError, ValueError, OSError) as error:
+        except Exception as error:  # noqa: BLE001  (torch's loader raises many kinds on a damaged file)
             raise ModelError(f"{weights}: not a checkpoint of this network "
                              f"({str(error).splitlines()[0][:120] if str(error) else type(error).__name__})") from None
         network.eval()
