@@ -346,6 +346,13 @@ class GreetingRuntime(TaskRuntime):
                     hooks: Sequence[EpisodeHook] = ()) -> dict[str, Any]:
         return run_greeting_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks)
 
+    def extra_views(self, root: str) -> list[Any]:
+        """With learned perception: each modality's probability of each class, window by window."""
+        import rerun.blueprint as rrb
+
+        return [rrb.TimeSeriesView(origin=f"{root}/perception/{modality}", name=f"{modality} classifier (learned)")
+                for modality in ("video", "audio")]
+
     def recorder(self, path: Path, recording_id: str, index: int) -> GreetingRecorder:
         from sim.tasks import get_task
 
