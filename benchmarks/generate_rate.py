@@ -65,12 +65,16 @@ def main() -> None:
     fps = args.fps or task.fps
     width = args.width or task.size[0]
     height = args.height or task.size[1]
+    # The raw limit is measured before and after the generation and averaged: on a machine that
+    # others load too, a limit measured at one moment alone can be far from the run's conditions.
+    raw_before = raw_frame_rate(args.task, fps, width, height)
     per_minute, frames_per_s, realtime = generation_rate(args.task, args.episodes, fps, width, height, args.workers)
-    raw = raw_frame_rate(args.task, fps, width, height)
+    raw_after = raw_frame_rate(args.task, fps, width, height)
+    raw = (raw_before + raw_after) / 2
     print(f"{args.task}: {args.episodes} episodes at {width}x{height}, {fps} fps, {args.workers} worker(s)")
     print(f"  generation: {per_minute:.1f} episodes/min, {frames_per_s:.1f} frames/s, "
           f"{realtime:.2f} simulated s per wall s")
-    print(f"  raw physics+render limit (one process): {raw:.1f} frames/s")
+    print(f"  raw physics+render limit (one process): {raw:.1f} frames/s (before {raw_before:.1f}, after {raw_after:.1f})")
     print(f"  ratio: {frames_per_s / raw:.2f}")
 
 

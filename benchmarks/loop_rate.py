@@ -80,9 +80,11 @@ def main() -> None:
     runtime = get_runtime(args.task)
     width = args.width or runtime.rollout_size[0]
     height = args.height or runtime.rollout_size[1]
-    raw = raw_realtime_factor(args.task, width, height, args.render)
+    # The raw rate is measured before and after the rollouts and averaged (the machine's load drifts).
+    raw_before = raw_realtime_factor(args.task, width, height, args.render)
     loop, pc_success = loop_realtime_factor(args.task, args.model, args.episodes, width, height, args.render,
                                             args.workers)
+    raw = (raw_before + raw_realtime_factor(args.task, width, height, args.render)) / 2
     look = f"{width}x{height} at {runtime.perception_fps} fps" if args.render else "no rendering"
     print(f"{args.task} ({look}, {args.episodes} episodes, {args.workers} worker(s), pc_success {pc_success:.0f}):")
     print(f"  closed loop:           {loop:6.2f} simulated s per wall s (all workers together)")

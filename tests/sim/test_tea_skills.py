@@ -1,7 +1,7 @@
 """The tea skills: keyframe files load and validate, each skill achieves its effect in the task
 state from randomised layouts and allowed starting states, whole episodes succeed and the task
 state's timeline agrees with the skills' spans. Seeds are fixed; tolerances come from measurement
-(tracking error: mean 2-8 mm, max up to 50 mm while the pitcher swings, at 250 Hz)."""
+(tracking error: mean 2-8 mm, max up to 50 mm while the pitcher swings)."""
 
 import json
 
@@ -11,6 +11,7 @@ import pytest
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 from sim.tasks.tea.keyframes import FORMAT, SKILLS_DIR, load_skill, load_trajectory
 from sim.tasks.tea.task import CANONICAL_ORDER, SUBTASKS, allowed_orders
+from sim.tasks.tea.scene import held_body
 from sim.tasks.tea.world import SkillStyle, TeaWorld
 
 FAST_STARTS = 1  # in CI; with `-m slow` the other starts make 10 per skill
@@ -141,3 +142,26 @@ def test_full_varied_episode():
     order = ("turn_on_oven", "add_water", "add_milk", "add_sugar", "add_teabag", "stir", "turn_off_oven")
     assert order in allowed_orders()
     run_episode(order, seed=12)
+
+
+def test_a_held_body_leaves_the_fingers_alone_and_keeps_its_other_contacts():
+    """While a weld holds the knob, the fingers neither touch it nor close into it; released, they touch again."""
+    world = TeaWorld(np.random.default_rng(2), np.random.default_rng(2))
+    model, data = world.model, world.data
+    knob = model.body("oven_knob").id
+    fingers = {g for arm in ("left", "right") for i in (1, 2)
+               for g in np.flatnonzero(model.geom_bodyid == model.body(f"yumi/{arm}_finger_{i}").id)}
+    knob_geoms = [g for g in np.flatnonzero(model.geom_bodyid == knob) if model.geom_contype[g]]
+    free_bits = model.geom_contype[knob_geoms].copy()
+    held_ticks, opening_while_held = 0, []
+    world.start_skill("turn_on_oven")
+    while world.skill_running:
+        world.step()
+        if held_body(model, data, "right") == "oven_knob":
+            held_ticks += 1
+            pairs = {(c.geom1, c.geom2) for c in data.contact[:data.ncon]}
+            assert not any({a, b} & fingers and {a, b} & set(knob_geoms) for a, b in pairs)
+            opening_while_held.append(float(data.joint("yumi/right_finger_1").qpos[0]))
+    assert held_ticks > 250 and world.skill_result().success
+    assert min(opening_while_held) > max(opening_while_held) - 0.002  # the fingers hold their opening
+    assert (model.geom_contype[knob_geoms] == free_bits).all()  # released: the fingers' bit is back
