@@ -19,9 +19,11 @@ online one, synced every ``target_sync_updates`` updates.
 
 In the loop (:class:`DrqnPolicy`) the robot begins with sd; after each sd or prompt ends, the
 policy listens: every observation window it reads the new frames and computes the Q-values of the
-actions the protocol allows (prompt while prompts are left, reward, abort); it rewards as soon as
-reward has the highest value, and otherwise takes the best action once the listening has lasted
-as long as the demonstrators' (``listen_quantile``). The policy reads its windows' perception
+actions the protocol allows (prompt while prompts are left, reward, abort); from the shortest
+listening after which a demonstrator rewarded (``min_listen_s``: before it the frames read would be
+the first ones after the action, which no training state ends with) it rewards as soon as reward
+has the highest value, and otherwise takes the best action once the listening has lasted as long
+as the demonstrators' (``listen_quantile``). The policy reads its windows' perception
 (frames, depth, the head's box, sound), not the observer's class, and heeds the executor's reports
 of its actions' ends whatever ``action_end`` says.
 """
@@ -289,6 +291,11 @@ def listen_seconds(windows: Sequence[ListeningWindow], quantile: float) -> float
     return float(np.quantile(waits, quantile))
 
 
+def shortest_reward_wait(windows: Sequence[ListeningWindow]) -> float:
+    """The shortest listening the demonstrators did before a reward (0 with no reward demonstrated)."""
+    return min((w.duration_s for w in windows if ACTIONS[w.action] == "reward"), default=0.0)
+
+
 # -- the model on disk ---------------------------------------------------------------------------
 @dataclasses.dataclass
 class DrqnModel:
@@ -301,12 +308,14 @@ class DrqnModel:
     frame_size: tuple[int, int]  # (width, height) of the head camera's frames it learned from
     max_prompts: int
     listen_s: float
+    min_listen_s: float  # the shortest listening before a demonstrated reward: no decision before it
     training: dict[str, Any]
 
     def to_json(self) -> dict[str, Any]:
         return {"format": MODEL_FORMAT, "version": MODEL_VERSION, "task": self.task,
                 "frame_size": list(self.frame_size), "max_prompts": self.max_prompts,
-                "listen_s": self.listen_s, "actions": list(ACTIONS), "training": self.training}
+                "listen_s": self.listen_s, "min_listen_s": self.min_listen_s, "actions": list(ACTIONS),
+                "training": self.training}
 
     def save(self, model_dir: Path) -> Path:
         import torch
@@ -344,7 +353,7 @@ class DrqnModel:
                              f"({str(error).splitlines()[0][:120] if str(error) else type(error).__name__})") from None
         network.eval()
         return cls(data["task"], network, config, tuple(data["frame_size"]), data["max_prompts"],
-                   float(data["listen_s"]), data.get("training", {}))
+                   float(data["listen_s"]), float(data["min_listen_s"]), data.get("training", {}))
 
 
 def check_model_json(data: dict[str, Any], source: str) -> list[str]:
@@ -363,9 +372,10 @@ def check_model_json(data: dict[str, Any], source: str) -> list[str]:
     prompts = data.get("max_prompts")
     if isinstance(prompts, bool) or not isinstance(prompts, int) or prompts < 0:
         problems.append(f"{source}: field 'max_prompts' must be an integer >= 0, got {prompts!r}")
-    listen = data.get("listen_s")
-    if isinstance(listen, bool) or not isinstance(listen, (int, float)) or not math.isfinite(listen) or listen < 0:
-        problems.append(f"{source}: field 'listen_s' must be a number >= 0 (seconds), got {listen!r}")
+    for name in ("listen_s", "min_listen_s"):
+        listen = data.get(name)
+        if isinstance(listen, bool) or not isinstance(listen, (int, float)) or not math.isfinite(listen) or listen < 0:
+            problems.append(f"{source}: field '{name}' must be a number >= 0 (seconds), got {listen!r}")
     if data.get("actions") != list(ACTIONS):
         problems.append(f"{source}: field 'actions' must be {list(ACTIONS)}, got {data.get('actions')!r}")
     if not isinstance(data.get("training", {}), dict):
@@ -387,7 +397,7 @@ def train_drqn(data: TrainingData, config: DrqnConfig, report: Callable[[str], N
     network, log = fit_drqn(windows, config, max_prompts, report, on_sync=on_sync)
     header = dataset.header
     return DrqnModel(dataset.task, network, config, (int(header["width"]), int(header["height"])), max_prompts,
-                     listen_seconds(windows, config.listen_quantile),
+                     listen_seconds(windows, config.listen_quantile), shortest_reward_wait(windows),
                      {**data.info, "listening_windows": len(windows), **log})
 
 
@@ -462,7 +472,8 @@ class DrqnPolicy(Policy):
         out = model.save(Path(out_dir))
         if report is not None:
             report(f"model: {out / WEIGHTS} ({model.training['updates']} updates, "
-                   f"{model.training['target_syncs']} target syncs); listens {model.listen_s:.2f} s at most")
+                   f"{model.training['target_syncs']} target syncs); listens {model.min_listen_s:.2f} s at least "
+                   f"and {model.listen_s:.2f} s at most")
         return out
 
     # -- running -------------------------------------------------------------------------------
@@ -509,6 +520,8 @@ class DrqnPolicy(Policy):
         self.last_q = q
         best = best_admissible(q, self.prompts, self.model.max_prompts)
         listened = window.end_s - self.listen_start_s
+        if listened < self.model.min_listen_s:
+            return None
         if ACTIONS[best] == "reward" or listened >= self.model.listen_s:
             allowed = admissible(self.prompts, self.model.max_prompts)
             confidence = np.exp(q[allowed] - q[allowed].max())

@@ -63,7 +63,7 @@ def untrained_model(folder, max_prompts: int = 1) -> DrqnModel:
     import torch
 
     torch.manual_seed(0)
-    model = DrqnModel("greeting", build_network(SMALL), SMALL, (32, 24), max_prompts, 2.0, {"test_groups": []})
+    model = DrqnModel("greeting", build_network(SMALL), SMALL, (32, 24), max_prompts, 2.0, 1.0, {"test_groups": []})
     model.save(folder)
     return model
 

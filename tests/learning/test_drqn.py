@@ -96,7 +96,7 @@ def test_the_same_seed_gives_the_same_model_and_another_seed_another():
 def test_a_saved_model_gives_the_same_q_values_after_loading(tmp_path):
     windows = synthetic_windows(SMALL.image_size)
     network, log = fit_drqn(windows, SMALL, 1, progress=None)
-    model = DrqnModel("greeting", network, SMALL, (64, 48), 1, 3.0, {"test_groups": ["p0"], **log})
+    model = DrqnModel("greeting", network, SMALL, (64, 48), 1, 3.0, 1.0, {"test_groups": ["p0"], **log})
     model.save(tmp_path / "m")
     sequences, prompts = [w.images for w in windows], [w.prompts for w in windows]
     before = q_values(network, sequences, prompts)
@@ -112,7 +112,7 @@ def test_a_damaged_checkpoint_is_one_model_error(tmp_path):
 
     windows = synthetic_windows(SMALL.image_size)
     network, log = fit_drqn(windows, dataclasses.replace(SMALL, epochs=1), 1, progress=None)
-    DrqnModel("greeting", network, SMALL, (64, 48), 1, 3.0, log).save(tmp_path / "m")
+    DrqnModel("greeting", network, SMALL, (64, 48), 1, 3.0, 1.0, log).save(tmp_path / "m")
     (tmp_path / "m" / "model.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(ModelError, match="model.pt"):
         make_policy(tmp_path / "m")
