@@ -49,6 +49,12 @@ def generation_rate(task: str, episodes: int, fps: int, width: int, height: int,
         elapsed = time.perf_counter() - start
     frames = sum(m["frames"] for m in metas)
     simulated = sum(m["duration_s"] for m in metas)
+    errors = [m["tracking_error_m"] for m in metas if m.get("tracking_error_m", {}).get("mean") is not None]
+    if errors:  # a task that tracks targets (tea's mink tracker): its accuracy, beside its speed
+        means = ", ".join(f"{e['mean'] * 1e3:.1f}" for e in errors)
+        maxima = ", ".join(f"{e['max'] * 1e3:.1f}" for e in errors)
+        print(f"  tracking error per episode: mean {means} mm, max {maxima} mm; "
+              f"successful {sum(m['success'] for m in metas)}/{len(metas)}")
     return episodes / elapsed * 60, frames / elapsed, simulated / elapsed
 
 

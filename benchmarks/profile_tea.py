@@ -26,6 +26,7 @@ import numpy as np
 def profile_generation(subtasks: int, width: int, height: int) -> cProfile.Profile:
     from sim.dataset import episode_seeds
     from sim.tasks.tea.dataset import Demonstrator, TeaConfig, TeaEpisode
+    import sim.rendering, sim.tasks.tea.world, sim.video  # noqa: F401, E401  (imported outside the profile)
 
     people = Demonstrator.sample(4, np.random.default_rng(np.random.SeedSequence([0, 0x7EA])))
     episode = TeaEpisode(tuple(people), TeaConfig(width=width, height=height, subtasks=subtasks), 0)
@@ -37,7 +38,9 @@ def profile_generation(subtasks: int, width: int, height: int) -> cProfile.Profi
 
 def profile_rollout(model_dir: Path, render: bool) -> cProfile.Profile:
     from execution.rollout import rollout
+    from learning.policies.factory import make_policy
 
+    make_policy(model_dir)  # the policy's imports (pgmpy...) happen here, outside the profile
     with tempfile.TemporaryDirectory() as out:
         profile = cProfile.Profile()
         # One worker runs in this process (the local executor's in-process path), so cProfile sees it.

@@ -9,7 +9,7 @@ For each checkout (``PYTHONPATH`` set to it; this folder's benchmark scripts for
 - recording: a one-episode tea rollout with ``--rerun``, read by ``rerun rrd stats``: its chunks
   against the theoretical lower bound.
 
-    python benchmarks/speed_compare.py --before /tmp/before --model MODEL_DIR [--after .]
+    python benchmarks/speed_compare.py [--before /tmp/before] --model MODEL_DIR [--after .]
         [--parts generation,loop,recording,workers]
 
 Make the ``before`` checkout with ``git worktree add /tmp/before COMMIT``.
@@ -58,6 +58,8 @@ def number(pattern: str, text: str) -> float:
 def generation(checkout: Path, episodes: int, workers: int) -> tuple[float, float]:
     """(frames/s, raw physics+render frames/s)."""
     out = run(checkout, [str(HERE / "generate_rate.py"), "tea", "--episodes", str(episodes), "--workers", str(workers)])
+    print(f"    {checkout.name}, {episodes} episode(s) on {workers} worker(s):"
+          f"{''.join(line for line in out.splitlines(keepends=True) if 'tracking error' in line)}", file=sys.stderr)
     return number(r"episodes/min, ([\d.]+) frames/s", out), number(r"limit \(one process\): ([\d.]+)", out)
 
 
@@ -82,14 +84,15 @@ def recording(checkout: Path, model: Path) -> tuple[int, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", type=Path, required=True)
+    parser.add_argument("--before", type=Path, help="the checkout to compare with (leave out: the after figures alone)")
     parser.add_argument("--after", type=Path, default=HERE.parent)
     parser.add_argument("--model", type=Path, required=True, help="a tea model (the closed loop's policy)")
     parser.add_argument("--parts", default="generation,loop,recording,workers",
                         help="which figures, comma-separated (default: all)")
     args = parser.parse_args()
     parts = set(args.parts.split(","))
-    checkouts = {"before": args.before.resolve(), "after": args.after.resolve()}
+    checkouts = {"before": args.before.resolve()} if args.before else {}
+    checkouts["after"] = args.after.resolve()
     rows: dict[str, dict[str, str]] = {name: {} for name in checkouts}
     for name, checkout in checkouts.items() if "generation" in parts else ():
         frames, raw = generation(checkout, 1, 1)
@@ -109,10 +112,10 @@ def main() -> None:
             one, _ = closed_loop(checkout, args.model, 2, 1)
             two, _ = closed_loop(checkout, args.model, 2, 2)
             rows[name]["rollouts, 2 workers / 1 (2 episodes)"] = f"{two:.2f} / {one:.2f} sim s/s: {two / one:.2f}x"
-    print("| what | before | after |")
-    print("|---|---|---|")
+    print("| what | " + " | ".join(checkouts) + " |")
+    print("|---|" + "---|" * len(checkouts))
     for what in rows["after"]:
-        print(f"| {what} | {rows['before'][what]} | {rows['after'][what]} |")
+        print(f"| {what} | " + " | ".join(rows[name][what] for name in checkouts) + " |")
 
 
 if __name__ == "__main__":

@@ -165,3 +165,16 @@ def test_a_held_body_leaves_the_fingers_alone_and_keeps_its_other_contacts():
     assert held_ticks > 250 and world.skill_result().success
     assert min(opening_while_held) > max(opening_while_held) - 0.002  # the fingers hold their opening
     assert (model.geom_contype[knob_geoms] == free_bits).all()  # released: the fingers' bit is back
+
+
+def test_a_skill_that_fails_midway_stops_there_and_the_next_one_runs():
+    world = TeaWorld()
+    world.start_skill("add_teabag")
+    world.step()
+    world.data.joint("teabag").qpos[:3] = [0.0, -0.3, 0.8]  # taken away: the fingers close on nothing
+    while world.skill_running:
+        world.step()
+    result = world.skill_result()
+    assert not result.success and "grasp failed" in result.reason and result.end_s > result.start_s
+    world.idle(0.5)
+    check_skill(world, "turn_on_oven", ())

@@ -534,6 +534,7 @@ class TeaWorld:
         self._result = SkillResult(skill.label, success, reason, skill.start_s, self.t,
                                    float(errors.mean()), float(errors.max()))
         self._skill = None
+        self._traced = 0  # a failure leaves its last ticks unchecked
         # The servos stay where this tick left them (a failed skill stops where it is).
         share = self._share(self._tick)
         commands = self._interval.commands_at(share)
