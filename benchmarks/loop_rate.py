@@ -28,8 +28,8 @@ from sim.rendering import SceneRenderer
 from sim.scenes import load_scene, scene_info
 
 
-def raw_realtime_factor(task: str, width: int, height: int, render: bool, seconds: float = 3.0) -> float:
-    """Simulated seconds per wall second of bare physics plus one render per frame period."""
+def raw_realtime_factor(task: str, width: int, height: int, render: bool, seconds: float = 3.0) -> tuple[float, float]:
+    """Simulated seconds per wall second (and per CPU second) of bare physics plus one render per frame period."""
     scene = load_scene(task)
     model, data = scene.model, scene.data
     data.ctrl[:] = model.key("home").ctrl
@@ -38,29 +38,30 @@ def raw_realtime_factor(task: str, width: int, height: int, render: bool, second
     camera = scene_info(task).default_camera
     renderer = SceneRenderer(model, width, height, "fast") if render else None
     try:
-        frames, start = 0, time.perf_counter()
+        frames, start, cpu = 0, time.perf_counter(), time.process_time()
         while time.perf_counter() - start < seconds:
             for _ in range(steps):
                 mujoco.mj_step(model, data)
             if renderer is not None:
                 renderer.rgb(data, camera)
             frames += 1
-        return frames / fps / (time.perf_counter() - start)
+        return frames / fps / (time.perf_counter() - start), frames / fps / (time.process_time() - cpu)
     finally:
         if renderer is not None:
             renderer.close()
 
 
 def loop_realtime_factor(task: str, model_dir: Path, episodes: int, width: int, height: int, render: bool,
-                         workers: int) -> tuple[float, float]:
-    """(real-time factor of all workers together, pc_success) of ``episodes`` oracle rollouts."""
+                         workers: int) -> tuple[float, float, float]:
+    """(real-time factor of all workers together, per CPU s of this process, pc_success) of ``episodes``
+    oracle rollouts."""
     with tempfile.TemporaryDirectory() as out:
-        began = time.perf_counter()
+        began, cpu = time.perf_counter(), time.process_time()
         info = rollout(task, model_dir, episodes, out, workers=workers, width=width, height=height, render=render,
                        progress=False)
-        elapsed = time.perf_counter() - began
+        elapsed, cpu = time.perf_counter() - began, time.process_time() - cpu
     simulated = sum(e["duration_s"] for e in info["per_episode"])
-    return simulated / elapsed, info["aggregated"]["pc_success"]
+    return simulated / elapsed, simulated / cpu, info["aggregated"]["pc_success"]
 
 
 def main() -> None:
@@ -81,16 +82,20 @@ def main() -> None:
     width = args.width or runtime.rollout_size[0]
     height = args.height or runtime.rollout_size[1]
     # The raw rate is measured before and after the rollouts and averaged (the machine's load drifts).
-    raw_before = raw_realtime_factor(args.task, width, height, args.render)
-    loop, pc_success = loop_realtime_factor(args.task, args.model, args.episodes, width, height, args.render,
-                                            args.workers)
-    raw = (raw_before + raw_realtime_factor(args.task, width, height, args.render)) / 2
+    raw_before, cpu_before = raw_realtime_factor(args.task, width, height, args.render)
+    loop, loop_cpu, pc_success = loop_realtime_factor(args.task, args.model, args.episodes, width, height,
+                                                      args.render, args.workers)
+    raw_after, cpu_after = raw_realtime_factor(args.task, width, height, args.render)
+    raw, raw_cpu = (raw_before + raw_after) / 2, (cpu_before + cpu_after) / 2
     look = f"{width}x{height} at {runtime.perception_fps} fps" if args.render else "no rendering"
     print(f"{args.task} ({look}, {args.episodes} episodes, {args.workers} worker(s), pc_success {pc_success:.0f}):")
     print(f"  closed loop:           {loop:6.2f} simulated s per wall s (all workers together)")
     raw_name = "raw physics + render:" if args.render else "raw physics:"
     print(f"  {raw_name:<22} {raw:6.2f} simulated s per wall s (one process)")
     print(f"  the loop keeps {100 * loop / raw / args.workers:.0f}% of the raw rate per worker")
+    if args.workers == 1:  # everything ran in this process: its CPU time is the load-proof measure
+        print(f"  per CPU second of this process: {loop_cpu:.2f} simulated s against {raw_cpu:.2f} raw: "
+              f"cpu ratio {loop_cpu / raw_cpu:.2f}")
 
 
 if __name__ == "__main__":

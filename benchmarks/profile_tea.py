@@ -4,7 +4,8 @@
 rendering at the dataset's size, the video written); ``rollout`` one oracle rollout of the closed
 loop (``--no-render`` by default: the loop the real-time factor is measured on). Prints the
 episode's wall time and the top ``--top`` functions by own time (``tottime``) and by cumulative
-time.
+time, both in CPU seconds of this process (``time.process_time``: what else loads the machine
+stays out).
 
     python benchmarks/profile_tea.py generate [--subtasks 7] [--width 224] [--height 224] [--top 10]
     python benchmarks/profile_tea.py rollout --model MODEL_DIR [--render] [--top 10]
@@ -31,7 +32,7 @@ def profile_generation(subtasks: int, width: int, height: int) -> cProfile.Profi
     people = Demonstrator.sample(4, np.random.default_rng(np.random.SeedSequence([0, 0x7EA])))
     episode = TeaEpisode(tuple(people), TeaConfig(width=width, height=height, subtasks=subtasks), 0)
     with tempfile.TemporaryDirectory() as folder:
-        profile = cProfile.Profile()
+        profile = cProfile.Profile(time.process_time)
         profile.runcall(episode, 0, episode_seeds(0, 1)[0], Path(folder))
     return profile
 
@@ -42,7 +43,7 @@ def profile_rollout(model_dir: Path, render: bool) -> cProfile.Profile:
 
     make_policy(model_dir)  # the policy's imports (pgmpy...) happen here, outside the profile
     with tempfile.TemporaryDirectory() as out:
-        profile = cProfile.Profile()
+        profile = cProfile.Profile(time.process_time)
         # One worker runs in this process (the local executor's in-process path), so cProfile sees it.
         profile.runcall(rollout, "tea", model_dir, 1, out, render=render, progress=False)
     return profile

@@ -55,19 +55,21 @@ def number(pattern: str, text: str) -> float:
     return float(match.group(1))
 
 
-def generation(checkout: Path, episodes: int, workers: int) -> tuple[float, float]:
-    """(frames/s, raw physics+render frames/s)."""
+def generation(checkout: Path, episodes: int, workers: int) -> tuple[float, float, float | None]:
+    """(frames/s, raw physics+render frames/s, the same ratio in CPU time of the one process)."""
     out = run(checkout, [str(HERE / "generate_rate.py"), "tea", "--episodes", str(episodes), "--workers", str(workers)])
     print(f"    {checkout.name}, {episodes} episode(s) on {workers} worker(s):"
           f"{''.join(line for line in out.splitlines(keepends=True) if 'tracking error' in line)}", file=sys.stderr)
-    return number(r"episodes/min, ([\d.]+) frames/s", out), number(r"limit \(one process\): ([\d.]+)", out)
+    return (number(r"episodes/min, ([\d.]+) frames/s", out), number(r"limit \(one process\): ([\d.]+)", out),
+            number(r"cpu ratio ([\d.]+)", out) if workers == 1 else None)
 
 
-def closed_loop(checkout: Path, model: Path, episodes: int, workers: int) -> tuple[float, float]:
-    """(simulated s per wall s, all workers; raw physics, one process)."""
+def closed_loop(checkout: Path, model: Path, episodes: int, workers: int) -> tuple[float, float, float | None]:
+    """(simulated s per wall s, all workers; raw physics, one process; the ratio in CPU time of one process)."""
     out = run(checkout, [str(HERE / "loop_rate.py"), "tea", "--model", str(model), "--episodes", str(episodes),
                          "--workers", str(workers), "--no-render"])
-    return number(r"closed loop:\s+([\d.]+)", out), number(r"raw physics:\s+([\d.]+)", out)
+    return (number(r"closed loop:\s+([\d.]+)", out), number(r"raw physics:\s+([\d.]+)", out),
+            number(r"cpu ratio ([\d.]+)", out) if workers == 1 else None)
 
 
 def recording(checkout: Path, model: Path) -> tuple[int, int]:
@@ -95,22 +97,24 @@ def main() -> None:
     checkouts["after"] = args.after.resolve()
     rows: dict[str, dict[str, str]] = {name: {} for name in checkouts}
     for name, checkout in checkouts.items() if "generation" in parts else ():
-        frames, raw = generation(checkout, 1, 1)
+        frames, raw, cpu = generation(checkout, 1, 1)
         rows[name]["generation 224x224, frames/s (raw physics+render)"] = f"{frames:.1f} ({raw:.1f}): {frames / raw:.2f}"
+        rows[name]["generation 224x224, the same in CPU time"] = f"{cpu:.2f}"
     for name, checkout in checkouts.items() if "loop" in parts else ():
-        loop, raw = closed_loop(checkout, args.model, 1, 1)
+        loop, raw, cpu = closed_loop(checkout, args.model, 1, 1)
         rows[name]["tea loop, no rendering, sim s/s (raw physics)"] = f"{loop:.2f} ({raw:.2f}): {loop / raw:.2f}"
+        rows[name]["tea loop, the same in CPU time"] = f"{cpu:.2f}"
     for name, checkout in checkouts.items() if "recording" in parts else ():
         chunks, bound = recording(checkout, args.model)
         rows[name]["one-episode rollout .rrd, chunks (lower bound)"] = f"{chunks} ({bound}): {chunks / bound:.1f}x"
     if "workers" in parts:
         for name, checkout in checkouts.items():
-            one, _ = generation(checkout, 2, 1)
-            two, _ = generation(checkout, 2, 2)
+            one, _, _ = generation(checkout, 2, 1)
+            two, _, _ = generation(checkout, 2, 2)
             rows[name]["generation, 2 workers / 1 (2 episodes)"] = f"{two:.1f} / {one:.1f} frames/s: {two / one:.2f}x"
         for name, checkout in checkouts.items():
-            one, _ = closed_loop(checkout, args.model, 2, 1)
-            two, _ = closed_loop(checkout, args.model, 2, 2)
+            one, _, _ = closed_loop(checkout, args.model, 2, 1)
+            two, _, _ = closed_loop(checkout, args.model, 2, 2)
             rows[name]["rollouts, 2 workers / 1 (2 episodes)"] = f"{two:.2f} / {one:.2f} sim s/s: {two / one:.2f}x"
     print("| what | " + " | ".join(checkouts) + " |")
     print("|---|" + "---|" * len(checkouts))

@@ -6,17 +6,18 @@ the simulator's effects (:mod:`sim.tasks.tea.effects`), never from the skills' w
 
 Timing: the control tick is 1/:data:`TeaWorld.CONTROL_HZ` = 4 ms, two 2 ms physics steps, and the
 servos get a new set of position commands every tick (250 Hz, whole physics steps; 200 Hz would
-be 2.5 steps). The IK runs once an interval of :data:`TeaWorld.TICKS_PER_SOLVE` ticks (40 ms,
-25 Hz): each solve aims at the targets of the interval's end, and the ticks in between command
+be 2.5 steps). The IK runs once an interval of :data:`TeaWorld.TICKS_PER_SOLVE` ticks (20 ms,
+50 Hz): each solve aims at the targets of the interval's end, and the ticks in between command
 joint angles and gripper openings interpolated linearly towards that solve's. The targets are
-minimum-jerk curves, smooth on that scale, and one solve where ten were tracks as closely
-(measured from random starts: mean error 3.9 mm against 4.3 with the IK at 250 Hz, the largest
-20 mm against 21; the servos now get the command of the tick's end, not of its start).
-``benchmarks/profile_tea.py`` showed the 250 Hz IK as the largest cost after the physics. The
-tracking error is still measured every tick (the tool's position after the tick against the
+minimum-jerk curves, smooth on that scale, and one solve where five were tracks as closely
+(measured from random starts: mean error 4.0 mm against 4.3 with the IK at 250 Hz, the largest
+20 mm against 21; the servos now get the command of the tick's end, not of its start). At 25 Hz
+the means were as good but a demonstration's pour peaked at 27.6 mm (25.3 at 250 Hz, 25.8 at
+50 Hz). ``benchmarks/profile_tea.py`` showed the 250 Hz IK as the largest cost after the physics.
+The tracking error is still measured every tick (the tool's position after the tick against the
 target at the tick's start, the target's position interpolated between the solves'), checked at
 the interval's end; the effects are read at each interval's end and when a skill ends (every
-40 ms: pouring, steeping and stirring accumulate over the interval as they did tick by tick).
+20 ms: pouring, steeping and stirring accumulate over the interval as they did tick by tick).
 
 A skill resolves its keyframes against the objects' poses when it starts, checks that the objects
 stand upright, that no gripper still holds something and that the IK reaches every keyframe, and
@@ -161,7 +162,7 @@ class TeaWorld:
 
     CONTROL_HZ = 250
     PHYSICS_STEPS_PER_TICK = 2
-    TICKS_PER_SOLVE = 10  # one IK solve per 10 ticks: 25 Hz (see the module docstring)
+    TICKS_PER_SOLVE = 5  # one IK solve per 5 ticks: 50 Hz (see the module docstring)
 
     def __init__(self, layout_rng: np.random.Generator | None = None, rng: np.random.Generator | None = None,
                  tracker_config: TrackerConfig = TrackerConfig()):
