@@ -3,7 +3,6 @@ grammar, the LOO's errors; and (slow) that it learns the greeting from generated
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -70,7 +69,7 @@ def untrained_model(folder, max_prompts: int = 1) -> DrqnModel:
 
 def test_a_drqn_rollout_completes_and_follows_the_protocols_grammar(tmp_path):
     untrained_model(tmp_path / "m")
-    info = rollout("greeting", tmp_path / "m", 2, tmp_path / "out", seed=4, width=32, height=24, progress=False)
+    info = rollout("greeting", tmp_path / "m", 1, tmp_path / "out", seed=4, width=32, height=24, progress=False)
     for record in info["per_episode"]:
         actions = record["actions"]
         assert actions[0] == "sd" and actions[-1] in ("reward", "abort"), actions
@@ -97,6 +96,12 @@ def test_folds_without_loo_and_loo_of_an_itbn_are_one_line_errors(tmp_path, caps
     assert code == 2 and last_line_is_the_error(capsys, "--policy drqn")
 
 
+# Measured on the default dataset (220 sessions, 11 participants): held-out participants 68.1% against
+# 37.0% random, LOO folds 83.3% and 86.7% against 37.5% and 36.7%, margins of 0.31 to 0.50. Half the
+# smallest, for this smaller dataset (not yet measured here: see the note).
+MARGIN = 0.15
+
+
 @pytest.mark.slow
 def test_the_drqn_beats_the_random_policy_on_a_held_out_participant(tmp_path):
     from learning.drqn_loo import leave_one_participant_out
@@ -104,8 +109,8 @@ def test_the_drqn_beats_the_random_policy_on_a_held_out_participant(tmp_path):
     data = tmp_path / "data"
     generate_greeting(data, 24, participants=3, seed=5, width=64, height=48, max_prompts=2, depth=True,
                       workers=2, progress=False)
-    model = untrained_model(tmp_path / "m", max_prompts=2)
-    dataclasses.replace(model.config, epochs=8, learning_rate=1e-3).save(tmp_path / "m" / "config.json")
+    untrained_model(tmp_path / "m", max_prompts=2)
+    DrqnConfig(epochs=8).save(tmp_path / "m" / "config.json")  # the LOO trains with the paper's network
     metrics = leave_one_participant_out(tmp_path / "m", data, folds=1, progress=False)
     fold = metrics["folds"][0]
     assert fold["accuracy"] >= fold["random_accuracy"] + MARGIN

@@ -73,7 +73,7 @@ def test_speech_is_brighter_than_silence_in_the_audio_image():
 def test_the_target_network_is_synced_and_its_weights_change():
     windows = synthetic_windows(SMALL.image_size)
     synced = []
-    online, log = fit_drqn(windows, SMALL, max_prompts=1, progress=None,
+    online, log = fit_drqn(windows, dataclasses.replace(SMALL, epochs=2), max_prompts=1, progress=None,
                            on_sync=lambda target: synced.append({k: v.clone() for k, v in target.state_dict().items()}))
     assert log["target_syncs"] == log["updates"] // SMALL.target_sync_updates >= 2
     first, last = synced[0], synced[-1]
