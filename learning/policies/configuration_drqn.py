@@ -7,22 +7,15 @@ are marked as ours, most of them set by what two CPU cores can train in the issu
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass
 
-from formats.atomic import write_json_atomic
-from formats.errors import ModelError
-from formats.jsonfile import read_json_object
+from learning.policies.configuration_file import ConfigFile
 from learning.perception.labels import WindowSpec
 
-# The JSON kinds of the dataclass's field types (a bool is never a number here).
-_FIELD_KINDS: dict[str, type | tuple[type, ...]] = {"int": int, "float": (int, float), "str": str}
-_KIND_NAMES = {int: "an integer", (int, float): "a number", str: "a string"}
 
 
 @dataclass
-class DrqnConfig:
+class DrqnConfig(ConfigFile):
     """Every hyper-parameter of training the DRQN and of running its policy."""
 
     # The policy type this configuration belongs to (learning.policies.factory).
@@ -128,28 +121,3 @@ class DrqnConfig:
     @property
     def windows(self) -> WindowSpec:
         return WindowSpec(self.window_frames, self.stride_frames, min(5, self.window_frames))
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str = "config") -> "DrqnConfig":
-        known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ModelError(f"{source}: unknown field(s) {', '.join(unknown)}")
-        for name, value in data.items():
-            expected = _FIELD_KINDS[str(known[name].type)]
-            if isinstance(value, bool) or not isinstance(value, expected):
-                raise ModelError(f"{source}: field '{name}' must be {_KIND_NAMES[expected]}, got {value!r}")
-        try:
-            return cls(**data)
-        except (TypeError, ValueError) as exc:
-            raise ModelError(f"{source}: {exc}") from None
-
-    def save(self, path: Path) -> None:
-        write_json_atomic(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: Path) -> "DrqnConfig":
-        return cls.from_dict(read_json_object(path, ModelError), source=str(path))

@@ -7,26 +7,19 @@ tasks from demonstrations: the role of temporal reasoning", RO-MAN 2019) and its
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass, field
 
-from formats.atomic import write_json_atomic
-from formats.errors import ModelError
-from formats.jsonfile import read_json_object
 from learning.perception.confusion import paper_like_confusion, validate_confusion
+from learning.policies.configuration_file import ConfigFile
 from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
 
 __all__ = ["ItbnConfig", "OBSERVATION_CLASSES", "paper_like_confusion", "validate_confusion"]
 
 
-# The JSON kinds of the dataclass's field types (a bool is never a number here).
-_FIELD_KINDS: dict[str, type | tuple[type, ...]] = {"int": int, "float": (int, float), "str": str, "dict": dict}
-_KIND_NAMES = {int: "an integer", (int, float): "a number", str: "a string", dict: "an object"}
 
 
 @dataclass
-class ItbnConfig:
+class ItbnConfig(ConfigFile):
     """Every hyper-parameter of learning the ITBN and of running its policy."""
 
     # The policy type this configuration belongs to (learning.policies.factory).
@@ -99,28 +92,3 @@ class ItbnConfig:
     @property
     def windows(self) -> WindowSpec:
         return WindowSpec(self.window_frames, self.stride_frames, self.window_min_overlap_frames)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str = "config") -> "ItbnConfig":
-        known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ModelError(f"{source}: unknown field(s) {', '.join(unknown)}")
-        for name, value in data.items():
-            expected = _FIELD_KINDS[str(known[name].type).split("[")[0]]
-            if isinstance(value, bool) or not isinstance(value, expected):
-                raise ModelError(f"{source}: field '{name}' must be {_KIND_NAMES[expected]}, got {value!r}")
-        try:
-            return cls(**data)
-        except (TypeError, ValueError) as exc:
-            raise ModelError(f"{source}: {exc}") from None
-
-    def save(self, path: Path) -> None:
-        write_json_atomic(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: Path) -> "ItbnConfig":
-        return cls.from_dict(read_json_object(path, ModelError), source=str(path))

@@ -9,20 +9,15 @@ code hard-codes its waits. Its table of what to do next is learned from the demo
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass
 
-from formats.atomic import write_json_atomic
-from formats.errors import ModelError
-from formats.jsonfile import read_json_object
+from learning.policies.configuration_file import ConfigFile
 from learning.perception.labels import WindowSpec
 
-_KINDS: dict[str, tuple[type, ...]] = {"int": (int,), "float": (int, float), "str": (str,)}
 
 
 @dataclass
-class ReactiveConfig:
+class ReactiveConfig(ConfigFile):
     """Every hyper-parameter of the reactive policy."""
 
     type: str = "reactive"
@@ -55,27 +50,3 @@ class ReactiveConfig:
     @property
     def windows(self) -> WindowSpec:
         return WindowSpec(self.window_frames, self.stride_frames, self.window_min_overlap_frames)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str = "config") -> "ReactiveConfig":
-        known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ModelError(f"{source}: unknown field(s) {', '.join(unknown)}")
-        for name, value in data.items():
-            if isinstance(value, bool) or not isinstance(value, _KINDS[str(known[name].type)]):
-                raise ModelError(f"{source}: field '{name}' must be {known[name].type}, got {value!r}")
-        try:
-            return cls(**data)
-        except (TypeError, ValueError) as exc:
-            raise ModelError(f"{source}: {exc}") from None
-
-    def save(self, path: Path) -> None:
-        write_json_atomic(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: Path) -> "ReactiveConfig":
-        return cls.from_dict(read_json_object(path, ModelError), source=str(path))
