@@ -55,7 +55,8 @@ PERCEPTIONS = ("none", "srl")
 
 def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: Any | None = None,
                 report: Callable[[str], None] | None = None, policy: str = DEFAULT_POLICY,
-                perception: str = "none", perception_config: Any | None = None) -> Path:
+                perception: str = "none", perception_config: Any | None = None, features: bool = False,
+                features_config: Any | None = None) -> Path:
     """Learn a ``policy`` (default the ITBN-RM) from the training groups of ``data_dir``; save it in ``out_dir``.
 
     The policy is trained into a fresh hidden folder beside ``out_dir``, which replaces ``out_dir``
@@ -95,6 +96,8 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     try:
         if perception == "srl":
             config = _train_srl(data, staging, config, perception_config, shown)
+        if features:
+            _train_features(dataset, data, staging, features_config, shown)
         cls.train(data, staging, config, shown)
         _replace_folder(staging, target)
     finally:
@@ -125,6 +128,21 @@ def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config:
     model.save(folder / "perception")
     data.info["perception"] = {"kind": "srl", "train_groups": fit_groups, "validation_groups": validation_groups}
     return dataclasses.replace(config, observation_confusion=model.metrics["observation_model"])
+
+
+def _train_features(dataset, data: TrainingData, folder: Path, config: Any,
+                    report: Callable[[str], None] | None) -> None:
+    """Train the tea's feature module into ``folder/features`` on every successful demonstration of
+    the dataset, less its own held-out demonstrators."""
+    from learning.perception.modeling_itr import train_features
+
+    if dataset.task != "tea":
+        raise UserError(f"--features learns the tea's video features; the dataset is a {dataset.task} dataset")
+    target = folder / "features"
+    target.mkdir()
+    model = train_features(dataset.episodes, dataset.labels, config, report, pictures=target)
+    model.save(target)
+    data.info["features"] = {"kind": "itr", "split": model.record["split"]}
 
 
 def _check_replaceable(out: Path) -> None:

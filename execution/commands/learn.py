@@ -28,6 +28,11 @@ def register(subparsers) -> None:
     train.add_argument("--perception", choices=("none", "srl"), default="none",
                        help="srl: also train TR-LfD's window classifiers (optical flow and audio CNN-LSTMs) from "
                             "the dataset's videos and sound, for --observer learned (default none)")
+    train.add_argument("--features", action="store_true",
+                       help="tea: also learn the MSS paper's temporally grounded features from the dataset's video "
+                            "(a backbone CNN, ITR graphs, an R-GCN, erasure and spatial rankings) into MODEL/features")
+    train.add_argument("--features-config", type=Path, default=None,
+                       help="with --features: a JSON file of ItrConfig fields to use instead of the defaults")
     train.add_argument("--estimator", choices=("mle", "bdeu"), default=None,
                        help="parameter estimator: maximum likelihood or a BDeu prior (default: the config's, mle)")
     train.add_argument("--config", type=Path, default=None,
@@ -78,8 +83,15 @@ def run_train(args: argparse.Namespace) -> int:
         if not hasattr(config, "estimator"):
             raise UserError(f"--estimator does not apply to --policy {args.policy}")
         config.estimator = args.estimator
+    features_config = None
+    if args.features_config is not None:
+        if not args.features:
+            raise UserError("--features-config needs --features")
+        from learning.perception.configuration_itr import ItrConfig
+
+        features_config = ItrConfig.load(args.features_config)
     train_model(args.task, args.data, args.out, config, report=print, policy=args.policy,
-                perception=args.perception)
+                perception=args.perception, features=args.features, features_config=features_config)
     return 0
 
 

@@ -12,8 +12,10 @@ from formats.errors import ModelError
 from formats.jsonfile import read_json_object
 
 # The JSON kinds of the dataclass's field types (a bool is never a number here).
-_FIELD_KINDS: dict[str, type | tuple[type, ...]] = {"int": int, "float": (int, float), "str": str, "dict": dict}
-_KIND_NAMES = {int: "an integer", (int, float): "a number", str: "a string", dict: "an object"}
+_FIELD_KINDS: dict[str, type | tuple[type, ...]] = {"int": int, "float": (int, float), "str": str, "dict": dict,
+                                                    "list": list, "bool": bool}
+_KIND_NAMES = {int: "an integer", (int, float): "a number", str: "a string", dict: "an object", list: "a list",
+               bool: "true or false"}
 
 C = TypeVar("C", bound="ConfigFile")
 
@@ -32,7 +34,7 @@ class ConfigFile:
             raise ModelError(f"{source}: unknown field(s) {', '.join(unknown)}")
         for name, value in data.items():
             expected = _FIELD_KINDS[str(known[name].type).split("[")[0]]
-            if isinstance(value, bool) or not isinstance(value, expected):
+            if (isinstance(value, bool) and expected is not bool) or not isinstance(value, expected):
                 raise ModelError(f"{source}: field '{name}' must be {_KIND_NAMES[expected]}, got {value!r}")
         try:
             return cls(**data)
