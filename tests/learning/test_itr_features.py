@@ -1,0 +1,120 @@
+"""``tlfd train tea --features`` on generated demonstrations: the model folder, loading it, determinism,
+the errors; and (slow) that the R-GCN tells held-out demonstrators' sub-tasks apart."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from execution.cli import main
+from learning.dataset import load_dataset
+from learning.perception.configuration_itr import ItrConfig
+from learning.perception.modeling_itr import FeatureModel, clip_maps, concatenate, episode_clips, train_features
+from sim.tasks.tea.dataset import generate_tea
+
+TINY = ItrConfig(image_size=32, clip_frames=16, channels=[8, 16], bottleneck=8, epochs=2, frames_per_clip=4,
+                 crop_pixels=2, gcn_hidden=16, gcn_epochs=4, spatial_epochs=4, threads=1)
+
+
+@pytest.fixture(scope="module")
+def tiny_tea(tmp_path_factory):
+    """Four demonstrations of the first two sub-tasks by two demonstrators, at 32x32."""
+    out = tmp_path_factory.mktemp("tea-features") / "data"
+    generate_tea(out, 4, seed=11, width=32, height=32, demonstrators=2, subtasks=2, workers=2, progress=False)
+    return out
+
+
+def _train(data, out, capsys=None):
+    config = out.parent / f"{out.name}-itr.json"
+    TINY.save(config)
+    return main(["train", "tea", "--features", "--features-config", str(config), "--data", str(data),
+                 "--out", str(out)])
+
+
+def _digest(folder):
+    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest()
+            for name in ("backbone.pt", "gcn.pt", "spatial.pt", "features.json")}
+
+
+def test_train_tea_features_writes_a_model_that_loads_and_is_the_same_for_the_same_seed(tiny_tea, tmp_path):
+    assert _train(tiny_tea, tmp_path / "m") == 0
+    folder = tmp_path / "m" / "features"
+    for name in ("config.json", "backbone.pt", "gcn.pt", "spatial.pt", "features.json", "activation_map.png",
+                 "rankings.png"):
+        assert (folder / name).is_file(), name
+    record = json.loads((folder / "features.json").read_text())
+    # Held out by demonstrator: one of the two, both of their demonstrations.
+    split = record["split"]
+    assert split["by"] == "demonstrator" and len(split["train"]) == 1 and len(split["test"]) == 1
+    assert sorted(split["train_episodes"] + split["test_episodes"]) == [0, 1, 2, 3]
+    dataset = load_dataset(tiny_tea, "tea")
+    assert {dataset.episodes[i].meta["demonstrator"]["demonstrator_id"] for i in split["test_episodes"]} \
+        == set(split["test"])
+    # Both rankings order all B features, overall and per sub-task, and say how many their tops share.
+    for kind in ("temporal", "spatial"):
+        rank = record["rankings"][kind]
+        assert sorted(rank["overall"]) == list(range(TINY.bottleneck))
+        assert set(rank["per_class"]) == set(dataset.labels)
+        assert rank["overall_scores"] == sorted(rank["overall_scores"], reverse=True)
+    assert set(record["metrics"]["clip_accuracy"]) == {"backbone", "rgcn", "spatial", "chance"}
+    assert record["metrics"]["clips"] == {"train": 4, "test": 4}
+
+    # The saved model, loaded, gives the held-out clips the same maps and graph logits as in training.
+    model = FeatureModel.load(folder)
+    test = concatenate([episode_clips(dataset.episodes[i], dataset.labels, model.config)
+                        for i in split["test_episodes"]])
+    maps, _ = clip_maps(model.backbone, test, model.config)
+    graphs = [model.graph(m) for m in maps]
+    logits = model.classify_graphs(graphs)
+    accuracy = float((logits.argmax(axis=1) == test.labels).mean())
+    assert accuracy == pytest.approx(record["metrics"]["clip_accuracy"]["rgcn"]["test"])
+    np.testing.assert_allclose(model.reduced_map(test.frames[0], test.background[0]), maps[0], rtol=1e-5, atol=1e-6)
+
+    # The same seed gives the same model, byte for byte.
+    assert _train(tiny_tea, tmp_path / "again") == 0
+    first, second = _digest(folder), _digest(tmp_path / "again" / "features")
+    record_again = json.loads((tmp_path / "again" / "features" / "features.json").read_text())
+    for name in ("backbone.pt", "gcn.pt", "spatial.pt"):
+        assert first[name] == second[name], name
+    record.pop("metrics"), record_again.pop("metrics")  # the timings differ
+    assert record == record_again
+
+
+def test_features_of_a_greeting_dataset_or_a_broken_model_are_one_line_errors(tmp_path, capsys):
+    from greeting_segments import write_greeting_dataset
+
+    data = write_greeting_dataset(tmp_path / "data")
+    assert main(["train", "greeting", "--features", "--data", str(data), "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("tlfd: error:") and "tea" in err[-1]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"bottleneck": "many"}))
+    assert main(["train", "tea", "--features", "--features-config", str(bad), "--data", str(data),
+                 "--out", str(tmp_path / "m")]) == 2
+    assert "bottleneck" in capsys.readouterr().err.strip().splitlines()[-1]
+    folder = tmp_path / "broken"
+    folder.mkdir()
+    from formats.errors import ModelError
+
+    with pytest.raises(ModelError, match="features.json"):
+        FeatureModel.load(folder)
+
+
+# Measured on 12 demonstrations (3 demonstrators, all seven sub-tasks, 48x48, ItrConfig SMALL below),
+# held-out demonstrator's 28 clips; see MARGIN.
+SMALL = ItrConfig(image_size=48, channels=[16, 32, 64], bottleneck=16, epochs=6, frames_per_clip=8,
+                  crop_pixels=4, gcn_hidden=32, gcn_epochs=30, spatial_epochs=30)
+MARGIN = 0.3
+
+
+@pytest.mark.slow
+def test_the_rgcn_tells_held_out_demonstrators_sub_tasks_apart(tmp_path):
+    data = tmp_path / "data"
+    generate_tea(data, 12, seed=23, width=48, height=48, demonstrators=3, order="varied", workers=2, progress=False)
+    dataset = load_dataset(data, "tea")
+    model = train_features(dataset.episodes, dataset.labels, SMALL, progress=False)
+    accuracy = model.record["metrics"]["clip_accuracy"]
+    assert accuracy["rgcn"]["test"] >= accuracy["chance"] + MARGIN
