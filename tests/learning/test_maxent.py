@@ -1,0 +1,61 @@
+"""The MSS paper's maximum-entropy policy (learning.maxent): the fit recovers known lambdas and matches
+the demonstrations' feature expectations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from learning.maxent import feature_expectations, fit_maxent
+
+
+def sample(weights, bias, n, rng):
+    states = rng.normal(size=(n, weights.shape[1]))
+    logits = states @ weights.T + bias
+    p = np.exp(logits - logits.max(axis=1, keepdims=True))
+    p /= p.sum(axis=1, keepdims=True)
+    actions = np.array([rng.choice(len(bias), p=row) for row in p])
+    return states, actions
+
+
+def test_the_fit_recovers_the_lambdas_of_a_known_log_linear_policy():
+    rng = np.random.default_rng(0)
+    weights = rng.normal(scale=1.5, size=(4, 3))
+    weights -= weights.mean(axis=0)  # the lambdas are known up to a shift common to every action
+    bias = np.array([0.5, -0.5, 0.0, 0.0])
+    states, actions = sample(weights, bias, 20000, rng)
+    policy = fit_maxent(states, actions, 4, l2=1e-6)
+    fitted = policy.weights - policy.weights.mean(axis=0)
+    # Tolerance from measurement: with 20,000 samples the largest error was 0.089 (seeds 0-4).
+    assert np.abs(fitted - weights).max() < 0.15
+    assert np.abs((policy.bias - policy.bias.mean()) - (bias - bias.mean())).max() < 0.15
+
+
+def test_the_policy_matches_the_demonstrations_feature_expectations():
+    rng = np.random.default_rng(1)
+    states, actions = sample(rng.normal(size=(3, 5)), np.zeros(3), 500, rng)
+    l2 = 1e-3
+    policy = fit_maxent(states, actions, 3, l2=l2)
+    demonstrated = feature_expectations(states, np.eye(3)[actions])
+    expected = feature_expectations(states, policy.probabilities(states))
+    # At the optimum the gap is exactly the penalty's gradient, l2 * lambda.
+    np.testing.assert_allclose(demonstrated - expected, l2 * policy.weights, atol=1e-5)
+    np.testing.assert_allclose(expected, demonstrated, atol=0.01)
+    # And the probabilities of each action sum, over the states, to how often it was chosen.
+    np.testing.assert_allclose(policy.probabilities(states).sum(axis=0), np.bincount(actions, minlength=3),
+                               atol=1e-3)
+
+
+def test_separable_demonstrations_give_finite_lambdas_and_the_demonstrated_choices():
+    states = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.1], [0.1, 1.0]])
+    actions = np.array([0, 1, 0, 1])
+    policy = fit_maxent(states, actions, 2, l2=1e-2)
+    assert np.isfinite(policy.weights).all() and np.abs(policy.weights).max() < 100
+    assert policy.probabilities(states).argmax(axis=1).tolist() == actions.tolist()
+
+
+def test_bad_inputs_are_refused():
+    with pytest.raises(ValueError, match="actions"):
+        fit_maxent(np.zeros((2, 2)), np.array([0, 3]), 2)
+    with pytest.raises(ValueError, match="states"):
+        fit_maxent(np.zeros((2, 2)), np.array([0]), 2)
