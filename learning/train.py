@@ -140,8 +140,11 @@ def _train_features(dataset, data: TrainingData, folder: Path, config: Any,
         raise UserError(f"--features learns the tea's video features; the dataset is a {dataset.task} dataset")
     target = folder / "features"
     target.mkdir()
+    from learning.tea_decisions import fit_and_save_policies
+
     model = train_features(dataset.episodes, dataset.labels, config, report, pictures=target)
     model.save(target)
+    fit_and_save_policies(model, dataset.episodes, target, report=report)
     data.info["features"] = {"kind": "itr", "split": model.record["split"]}
 
 

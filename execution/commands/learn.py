@@ -63,6 +63,13 @@ def register(subparsers) -> None:
     evaluate.add_argument("--out", type=output_dir, default=None,
                           help="where to write metrics.json (default MODEL/eval-<observations>; "
                                "MODEL/eval-loo with --loo, MODEL/eval-decisions for a DRQN)")
+    evaluate.add_argument("--frame-loss", type=float, default=None, metavar="F",
+                          help="tea, a model trained with --features: score its max-entropy and BC policies' next "
+                               "sub-task choices on the held-out demonstrators, with the fraction F of each "
+                               "segment's frames removed (half from its start, half from its end)")
+    evaluate.add_argument("--experiments", action="store_true",
+                          help="tea, a model trained with --features: the MSS paper's experiments (Fig. 4a, 4b, 5, "
+                               "Table I) into MODEL/eval-experiments")
     evaluate.add_argument("--loo", action="store_true",
                           help="leave-one-participant-out (a DRQN model): train one DRQN per participant with "
                                "the model's configuration on everyone else, score its actions against the "
@@ -102,6 +109,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.folds is not None and not args.loo:
         raise UserError("--folds goes with --loo")
+    if args.frame_loss is not None or args.experiments:
+        return _evaluate_features(args)
     if args.loo or model_type(args.model) == "drqn":
         from learning.drqn_loo import held_out_decisions, leave_one_participant_out
 
@@ -114,4 +123,38 @@ def run_evaluate(args: argparse.Namespace) -> int:
     evaluate(args.model, args.data, observations=args.observations, seed=args.seed,
              confusion_path=args.confusion, split=args.split, task=args.task, inference=args.inference,
              out_dir=args.out, report=print)
+    return 0
+
+
+def _evaluate_features(args: argparse.Namespace) -> int:
+    """``evaluate tea --frame-loss F`` and ``--experiments``: the feature-constrained policies, offline."""
+    from formats.atomic import write_json_atomic
+    from formats.errors import UserError
+    from learning.dataset import load_dataset
+    from learning.perception.modeling_itr import FeatureModel
+    from learning.tea_decisions import evaluate_policies
+    from learning.tea_experiments import run_experiments
+
+    if args.task != "tea":
+        raise UserError("--frame-loss and --experiments evaluate the tea's feature-constrained policies")
+    if args.frame_loss is not None and not 0 <= args.frame_loss < 1:
+        raise UserError(f"--frame-loss must be in [0, 1), got {args.frame_loss}")
+    if not (args.model / "features" / "features.json").is_file():
+        raise UserError(f"{args.model}: no features (train it with `tlfd train tea --features`)")
+    dataset = load_dataset(args.data, "tea")
+    if args.experiments:
+        out = args.out or args.model / "eval-experiments"
+        model = FeatureModel.load(args.model / "features")
+        run_experiments(model, {e.index: e for e in dataset.episodes if e.success}, out, report=print)
+        print(f"experiments: {out / 'experiments.json'}")
+    if args.frame_loss is not None:
+        metrics = evaluate_policies(args.model, [e for e in dataset.episodes if e.success], args.frame_loss)
+        out = args.out or args.model / "eval-features"
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "metrics.json", metrics)
+        acc = metrics["accuracy"]
+        print(f"tea: {metrics['decisions']} decisions of {len(metrics['test_episodes'])} held-out demonstrations "
+              f"({', '.join(metrics['test_demonstrators'])}), {args.frame_loss:.0%} of each segment's frames lost: "
+              f"max-entropy {100 * acc['maxent']:.1f}%, BC {100 * acc['bc']:.1f}% (chance {100 * metrics['chance']:.1f}%)")
+        print(f"metrics: {out / 'metrics.json'}")
     return 0
