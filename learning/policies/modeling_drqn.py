@@ -15,7 +15,9 @@ too: ``reward_wrong`` and terminal, since where they would lead was never demons
 them nothing ties down their Q-values). The loss is the Huber (or squared) error of every
 action's Q-value against ``r + gamma * max_a' Q_target(s', a')`` over the actions the protocol
 allows in ``s'``; Adam; mini-batches of ``batch_size`` states; the target network is a copy of the
-online one, synced every ``target_sync_updates`` updates.
+online one, synced every ``target_sync_updates`` updates. After the last update the
+normalisations' inference statistics are averaged over the training windows under the final
+weights (:func:`population_statistics`).
 
 In the loop (:class:`DrqnPolicy`) the robot begins with sd; after each sd or prompt ends, the
 policy listens: every observation window it reads the new frames and computes the Q-values of the
@@ -260,8 +262,37 @@ def fit_drqn(windows: Sequence[ListeningWindow], config: DrqnConfig, max_prompts
             if report is not None:
                 report(f"  drqn epoch {epoch + 1}/{config.epochs}: mean loss {log[-1]['loss']:.4f}")
         bar.close()
-        online.eval()
+        population_statistics(online, windows, config.batch_size, rng)
     return online, {"epochs": log, "updates": updates, "target_syncs": syncs}
+
+
+def population_statistics(network, windows: Sequence[ListeningWindow], batch_size: int,
+                          rng: np.random.Generator) -> None:
+    """Set the batch normalisations' inference statistics to their averages over the training
+    windows in mini-batches, under the final weights (Ioffe and Szegedy's inference step), and
+    leave the network in evaluation mode.
+
+    The moving averages kept while training are no substitute: the LSTM's normalisations are
+    called once per time step, so with torch's momentum of 0.1 they remember the last two
+    mini-batches' last steps, under weights that have moved since; on a small dataset they made a
+    network whose training-mode choices were 80% right choose reward everywhere."""
+    import torch
+
+    norms = [m for m in network.modules() if isinstance(m, torch.nn.BatchNorm1d)]
+    momenta = [m.momentum for m in norms]
+    for norm in norms:
+        norm.reset_running_stats()
+        norm.momentum = None  # a cumulative average over every call
+    network.train()
+    order = rng.permutation(len(windows))
+    with torch.no_grad():
+        for start in range(0, len(order), batch_size):
+            batch = [windows[int(i)] for i in order[start:start + batch_size]]
+            if len(batch) >= 2:
+                network([w.images for w in batch], [w.prompts for w in batch])
+    for norm, momentum in zip(norms, momenta):
+        norm.momentum = momentum
+    network.eval()
 
 
 def dataset_windows(episodes: Sequence[Episode], fps: float, config: DrqnConfig,

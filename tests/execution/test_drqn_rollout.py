@@ -96,10 +96,13 @@ def test_folds_without_loo_and_loo_of_an_itbn_are_one_line_errors(tmp_path, caps
     assert code == 2 and last_line_is_the_error(capsys, "--policy drqn")
 
 
-# Measured on the default dataset (220 sessions, 11 participants): held-out participants 68.1% against
-# 37.0% random, LOO folds 83.3% and 86.7% against 37.5% and 36.7%, margins of 0.31 to 0.50. Half the
-# smallest, for this smaller dataset (not yet measured here: see the note).
-MARGIN = 0.15
+# Measured with this test's setup (40 sessions of 5 participants at 64x48, 8 epochs; the first
+# participant held out, 17-20 decision points) on dataset seeds 5, 6 and 7: 75.0%, 84.2% and 52.9%
+# against 37.5%, 37.7% and 37.3% random, margins of 0.38, 0.47 and 0.16; about 4.5 minutes each on
+# 2 cores shared with other jobs. Half the smallest. (With 24 sessions of 3 participants the held-out
+# one was beaten on 4 of 5 seeds and not on the fifth, 36.4% against 38.6%: two participants to
+# learn from are too few.)
+MARGIN = 0.08
 
 
 @pytest.mark.slow
@@ -107,10 +110,11 @@ def test_the_drqn_beats_the_random_policy_on_a_held_out_participant(tmp_path):
     from learning.drqn_loo import leave_one_participant_out
 
     data = tmp_path / "data"
-    generate_greeting(data, 24, participants=3, seed=5, width=64, height=48, max_prompts=2, depth=True,
+    generate_greeting(data, 40, participants=5, seed=5, width=64, height=48, max_prompts=2, depth=True,
                       workers=2, progress=False)
     untrained_model(tmp_path / "m", max_prompts=2)
-    DrqnConfig(epochs=8).save(tmp_path / "m" / "config.json")  # the LOO trains with the paper's network
+    # The LOO trains with the paper's network; one torch thread, as measured.
+    DrqnConfig(epochs=8, threads=1).save(tmp_path / "m" / "config.json")
     metrics = leave_one_participant_out(tmp_path / "m", data, folds=1, progress=False)
     fold = metrics["folds"][0]
     assert fold["accuracy"] >= fold["random_accuracy"] + MARGIN

@@ -78,9 +78,27 @@ def test_the_target_network_is_synced_and_its_weights_change():
     assert log["target_syncs"] == log["updates"] // SMALL.target_sync_updates >= 2
     first, last = synced[0], synced[-1]
     assert any(not np.allclose(first[k].numpy(), last[k].numpy()) for k in first if first[k].is_floating_point())
-    # The last sync copied the online network as it was then; after it at most sync-1 updates ran.
+    # The last sync copied the online network's weights as they were then; after it at most sync-1
+    # updates ran (the normalisations' statistics are recomputed after training).
     if log["updates"] % SMALL.target_sync_updates == 0:
-        assert all(np.array_equal(last[k].numpy(), v.numpy()) for k, v in online.state_dict().items())
+        assert all(np.array_equal(last[k].numpy(), v.detach().numpy()) for k, v in online.named_parameters())
+
+
+def test_the_inference_statistics_are_the_training_windows_averages_under_the_final_weights():
+    import torch
+
+    from learning.drqn_features import FrameImages
+    from learning.policies.modeling_drqn import population_statistics
+
+    windows = synthetic_windows(SMALL.image_size)
+    network, _ = fit_drqn(windows, SMALL, 1, progress=None)
+    norm = network.lstm[0].input_norm
+    norm.running_mean.fill_(100.0)  # what the moving averages held must not matter
+    population_statistics(network, windows, len(windows), np.random.default_rng(0))
+    with torch.no_grad():
+        inputs = network.lstm[0].input_weights(network.encode(FrameImages.stack([w.images for w in windows])))
+    np.testing.assert_allclose(norm.running_mean.numpy(), inputs.mean(0).numpy(), rtol=1e-4, atol=1e-5)
+    assert not network.training and norm.momentum == 0.1
 
 
 def test_the_same_seed_gives_the_same_model_and_another_seed_another():
