@@ -98,8 +98,8 @@ def test_folds_without_loo_and_loo_of_an_itbn_are_one_line_errors(tmp_path, caps
 
 # Measured with this test's setup (40 sessions of 5 participants at 64x48, 8 epochs; the first
 # participant held out, 17-20 decision points) on dataset seeds 5, 6 and 7: 75.0%, 84.2% and 52.9%
-# against 37.5%, 37.7% and 37.3% random, margins of 0.38, 0.47 and 0.16; about 4.5 minutes each on
-# 2 cores shared with other jobs. Half the smallest. (With 24 sessions of 3 participants the held-out
+# against 37.5%, 37.7% and 37.3% random, margins of 0.38, 0.47 and 0.16 (seed 9: 68.4% against 37.7%);
+# about 4.5 minutes each on 2 cores shared with other jobs. Half the smallest. (With 24 sessions of 3 participants the held-out
 # one was beaten on 4 of 5 seeds and not on the fifth, 36.4% against 38.6%: two participants to
 # learn from are too few.)
 MARGIN = 0.08
