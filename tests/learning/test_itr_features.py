@@ -13,6 +13,8 @@ from execution.cli import main
 from learning.dataset import load_dataset
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.modeling_itr import FeatureModel, clip_maps, concatenate, episode_clips, train_features
+from learning.tea_decisions import accuracy as tea_accuracy
+from learning.tea_decisions import all_decisions, fit_policy
 from sim.tasks.tea.dataset import generate_tea
 
 TINY = ItrConfig(image_size=32, clip_frames=16, channels=[8, 16], bottleneck=8, epochs=2, frames_per_clip=4,
@@ -81,6 +83,15 @@ def test_train_tea_features_writes_a_model_that_loads_and_is_the_same_for_the_sa
         assert first[name] == second[name], name
     record.pop("metrics"), record_again.pop("metrics")  # the timings differ
     assert record == record_again
+    assert (folder / "policies.json").read_bytes() == (tmp_path / "again" / "features" / "policies.json").read_bytes()
+
+    # The fitted policies score the held-out demonstrator's decisions, with frames lost.
+    assert main(["evaluate", "tea", "--model", str(tmp_path / "m"), "--data", str(tiny_tea),
+                 "--frame-loss", "0.2"]) == 0
+    metrics = json.loads((tmp_path / "m" / "eval-features" / "metrics.json").read_text())
+    assert metrics["frame_loss"] == 0.2 and metrics["test_episodes"] == split["test_episodes"]
+    assert metrics["decisions"] == 4  # two sub-tasks of each of the two held-out demonstrations
+    assert set(metrics["accuracy"]) == {"maxent", "bc"} and all(0 <= v <= 1 for v in metrics["accuracy"].values())
 
 
 def test_features_of_a_greeting_dataset_or_a_broken_model_are_one_line_errors(tmp_path, capsys):
@@ -90,6 +101,8 @@ def test_features_of_a_greeting_dataset_or_a_broken_model_are_one_line_errors(tm
     assert main(["train", "greeting", "--features", "--data", str(data), "--out", str(tmp_path / "m")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("tlfd: error:") and "tea" in err[-1]
+    assert main(["evaluate", "greeting", "--model", str(tmp_path), "--data", str(data), "--frame-loss", "0.1"]) == 2
+    assert "tea" in capsys.readouterr().err.strip().splitlines()[-1]
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"bottleneck": "many"}))
     assert main(["train", "tea", "--features", "--features-config", str(bad), "--data", str(data),
@@ -108,6 +121,7 @@ def test_features_of_a_greeting_dataset_or_a_broken_model_are_one_line_errors(tm
 SMALL = ItrConfig(image_size=48, channels=[16, 32, 64], bottleneck=16, epochs=6, frames_per_clip=8,
                   crop_pixels=4, gcn_hidden=32, gcn_epochs=30, spatial_epochs=30)
 MARGIN = 0.3
+POLICY_MARGIN = 0.3
 
 
 @pytest.mark.slow
@@ -118,3 +132,9 @@ def test_the_rgcn_tells_held_out_demonstrators_sub_tasks_apart(tmp_path):
     model = train_features(dataset.episodes, dataset.labels, SMALL, progress=False)
     accuracy = model.record["metrics"]["clip_accuracy"]
     assert accuracy["rgcn"]["test"] >= accuracy["chance"] + MARGIN
+    # The max-entropy policy on those features picks the demonstrated next sub-task above chance.
+    split = model.record["split"]
+    decisions = all_decisions(model, dataset.episodes)
+    top = model.record["rankings"]["temporal"]["overall"][:12]
+    policy = fit_policy("maxent", decisions.of(split["train_episodes"]), top, len(dataset.labels))
+    assert tea_accuracy(policy, decisions.of(split["test_episodes"]), top) >= accuracy["chance"] + POLICY_MARGIN
