@@ -139,6 +139,18 @@ def fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_acti
            patience: int = 20, max_epochs: int = 2000) -> BcPolicy:
     """Behaviour cloning as the paper ran it: 70% of the demonstrations to train on, 30% to validate,
     Adam, stopped when the validation loss has not fallen for ``patience`` epochs (the best weights kept)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a small network: more threads only spin against each other
+    try:
+        return _fit_bc(states, actions, episodes, n_actions, seed, patience, max_epochs)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_actions: int, seed: int,
+            patience: int, max_epochs: int) -> BcPolicy:
     import copy
 
     import torch
@@ -245,8 +257,40 @@ def load_policies(folder: Path, labels: Sequence[str]) -> tuple[list[int], MaxEn
     return features, MaxEntPolicy(weights, bias), BcPolicy(network)
 
 
+def demonstrated_precedence(episodes: Sequence[Episode], labels: Sequence[str]) -> np.ndarray:
+    """``before[a, b]``: sub-task a came before sub-task b in every one of ``episodes``."""
+    before = np.ones((len(labels), len(labels)), dtype=bool)
+    np.fill_diagonal(before, False)
+    for episode in episodes:
+        order = [labels.index(s.label) for s in sorted(episode.segments, key=lambda s: s.start_frame)
+                 if s.label in labels]
+        rank = {label: k for k, label in enumerate(order)}
+        for a in range(len(labels)):
+            for b in range(len(labels)):
+                if a != b and not (a in rank and b in rank and rank[a] < rank[b]):
+                    before[a, b] = False
+    return before
+
+
+def allowed_choices(decisions: Decisions, before: np.ndarray) -> np.ndarray:
+    """``(n, actions)``: which sub-tasks each decision could take by the demonstrated partial order:
+    not done yet, and every sub-task that preceded it in every demonstration done."""
+    allowed = np.zeros((len(decisions), len(before)), dtype=bool)
+    done: set[int] = set()
+    last_episode = None
+    for k, (episode, action) in enumerate(zip(decisions.episodes, decisions.actions)):
+        if episode != last_episode:
+            done, last_episode = set(), episode
+        for b in range(len(before)):
+            allowed[k, b] = b not in done and all(a in done for a in np.nonzero(before[:, b])[0])
+        done.add(int(action))
+    return allowed
+
+
 def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: float = 0.0) -> dict[str, Any]:
-    """The saved policies' accuracy on the held-out demonstrators' decisions, with ``frame_loss``."""
+    """The saved policies' accuracy on the held-out demonstrators' decisions, with ``frame_loss``;
+    beside it, how often the choice was one the training demonstrations' partial order allows
+    (with varied orders the next sub-task is the demonstrator's habit, not the task's rule)."""
     folder = Path(model_dir) / "features"
     model = FeatureModel.load(folder)
     features, maxent, bc = load_policies(folder, model.labels)
@@ -258,9 +302,14 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     decisions = all_decisions(model, [by_index[i] for i in test_ids], frame_loss, progress=True)
     chosen = {name: policy.probabilities(decisions.states(features)).argmax(axis=1)
               for name, policy in (("maxent", maxent), ("bc", bc))}
+    train_ids = set(model.record["split"]["train_episodes"])
+    before = demonstrated_precedence([e for e in episodes if e.index in train_ids], model.labels)
+    allowed = allowed_choices(decisions, before)
+    rows = np.arange(len(decisions))
     return {
         "frame_loss": frame_loss, "test_demonstrators": model.record["split"]["test"],
         "test_episodes": test_ids, "decisions": len(decisions), "features": features,
         "accuracy": {name: float((c == decisions.actions).mean()) for name, c in chosen.items()},
+        "allowed": {name: float(allowed[rows, c].mean()) for name, c in chosen.items()},
         "chance": 1.0 / len(model.labels),
     }

@@ -155,6 +155,8 @@ def _evaluate_features(args: argparse.Namespace) -> int:
         acc = metrics["accuracy"]
         print(f"tea: {metrics['decisions']} decisions of {len(metrics['test_episodes'])} held-out demonstrations "
               f"({', '.join(metrics['test_demonstrators'])}), {args.frame_loss:.0%} of each segment's frames lost: "
-              f"max-entropy {100 * acc['maxent']:.1f}%, BC {100 * acc['bc']:.1f}% (chance {100 * metrics['chance']:.1f}%)")
+              f"max-entropy {100 * acc['maxent']:.1f}%, BC {100 * acc['bc']:.1f}% (chance {100 * metrics['chance']:.1f}%); "
+              f"choices the demonstrated order allows: max-entropy {100 * metrics['allowed']['maxent']:.1f}%, "
+              f"BC {100 * metrics['allowed']['bc']:.1f}%")
         print(f"metrics: {out / 'metrics.json'}")
     return 0

@@ -60,7 +60,12 @@ class ItrConfig(ConfigFile):
     test_fraction: float = 0.25
     split_seed: int = 0
     seed: int = 0
+    # Torch threads for the backbone, and for the graph stages (the R-GCN, the spatial model, the
+    # rankings). The graph stages' operations are small: two threads on a machine whose cores are
+    # busy spin against each other, measured 47x slower than one (0.07 s against 3.3 s for 64
+    # graphs) (ours).
     threads: int = 2
+    graph_threads: int = 1
 
     def __post_init__(self) -> None:
         if self.image_size < 16 or self.clip_frames < 2 or self.bottleneck < 1 or not self.channels:
@@ -70,7 +75,7 @@ class ItrConfig(ConfigFile):
         if self.background not in ("first_frame", "none"):
             raise ValueError(f"background must be 'first_frame' or 'none', got {self.background!r}")
         if min(self.epochs, self.frames_per_clip, self.batch_size, self.gcn_epochs, self.gcn_batch_size,
-               self.spatial_epochs, self.closing, self.opening, self.threads) < 1:
+               self.spatial_epochs, self.closing, self.opening, self.threads, self.graph_threads) < 1:
             raise ValueError("epochs, batch sizes, closing, opening and threads must be at least 1")
         if not 0 < self.test_fraction < 1:
             raise ValueError(f"test_fraction must be in (0, 1), got {self.test_fraction}")

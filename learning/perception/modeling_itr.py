@@ -586,6 +586,7 @@ def train_features(episodes: Sequence[Episode], labels: Sequence[str], config: I
     timings["maps_and_graphs_s"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
+    torch.set_num_threads(config.graph_threads)
     gcn, gcn_losses = train_gcn(train_graphs, train_clips.labels, thresholds, config, len(labels), progress)
     spatial = train_spatial(train_maps, train_clips.labels, thresholds, config, len(labels), progress)
     timings["gcn_and_spatial_s"] = time.perf_counter() - mark
@@ -631,6 +632,7 @@ def train_features(episodes: Sequence[Episode], labels: Sequence[str], config: I
         f"(chance {_pct(acc['chance'])})")
     say(f"features: top temporal features {temporal_ranking['overall'][:10]}, top spatial "
         f"{spatial_ranking['overall'][:10]}; shared in the top N: {metrics['shared_top']}")
+    torch.set_num_threads(config.threads)
     if pictures is not None:
         example = test_eps[0] if test_eps else train_eps[0]
         frames = read_frames(example, config.image_size)

@@ -59,3 +59,29 @@ def test_bad_inputs_are_refused():
         fit_maxent(np.zeros((2, 2)), np.array([0, 3]), 2)
     with pytest.raises(ValueError, match="states"):
         fit_maxent(np.zeros((2, 2)), np.array([0]), 2)
+
+
+def test_the_allowed_choices_follow_the_demonstrated_partial_order():
+    from types import SimpleNamespace
+
+    from learning.tea_decisions import Decisions, allowed_choices, demonstrated_precedence
+
+    labels = ["on", "water", "sugar", "milk", "off"]
+
+    def episode(order):
+        return SimpleNamespace(segments=[SimpleNamespace(label=x, start_frame=10 * k) for k, x in enumerate(order)])
+
+    demos = [episode(["on", "water", "sugar", "milk", "off"]), episode(["on", "water", "milk", "sugar", "off"])]
+    before = demonstrated_precedence(demos, labels)
+    assert before[0, 1] and before[1, 2] and before[1, 3] and before[3, 4] and not before[2, 3] and not before[3, 2]
+    # One held-out episode's decisions: on, water, milk, sugar, off.
+    actions = np.array([0, 1, 3, 2, 4])
+    decisions = Decisions(np.zeros((5, 1)), np.zeros((5, 1)), actions, np.zeros(5, dtype=int))
+    allowed = allowed_choices(decisions, before)
+    assert allowed.tolist() == [
+        [True, False, False, False, False],
+        [False, True, False, False, False],
+        [False, False, True, True, False],  # after water: sugar or milk
+        [False, False, True, False, False],
+        [False, False, False, False, True],
+    ]
