@@ -116,12 +116,15 @@ def test_features_of_a_greeting_dataset_or_a_broken_model_are_one_line_errors(tm
         FeatureModel.load(folder)
 
 
-# Measured on 12 demonstrations (3 demonstrators, all seven sub-tasks, 48x48, ItrConfig SMALL below),
-# held-out demonstrator's 28 clips; see MARGIN.
+# Measured on this test's set-up (12 demonstrations by 3 demonstrators, all seven sub-tasks, 48x48,
+# ItrConfig SMALL below; one dataset seed, 23, the only one there was time for): on the held-out
+# demonstrator's 28 clips the R-GCN scored 85.7% (the backbone 57.1%) and the max-entropy policy
+# 64.3% of its 28 decisions, against chance 14.3%: margins of 0.71 and 0.50. About half of each.
+# 20 minutes on the 2 cores shared with other jobs (load 6-8), 18 of them generating.
 SMALL = ItrConfig(image_size=48, channels=[16, 32, 64], bottleneck=16, epochs=6, frames_per_clip=8,
                   crop_pixels=4, gcn_hidden=32, gcn_epochs=30, spatial_epochs=30)
-MARGIN = 0.3
-POLICY_MARGIN = 0.3
+MARGIN = 0.35
+POLICY_MARGIN = 0.25
 
 
 @pytest.mark.slow
