@@ -246,14 +246,20 @@ def _progress(iterable, desc: str, enabled: bool, **kwargs):
     return tqdm(iterable, desc=desc, disable=not enabled, **kwargs)
 
 
+def _training_start(build: Callable, config: ItrConfig, classes: int, stream: int):
+    """A fresh network of ``build`` from the seeded torch generator, its Adam and cross-entropy, and the
+    numpy generator of its training draws (``config.seed + stream``: one stream per network)."""
+    torch = _torch()
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed + stream)
+    network = build(config, classes)
+    return network, torch.optim.Adam(network.parameters(), lr=config.learning_rate), torch.nn.CrossEntropyLoss(), rng
+
+
 def train_backbone(train: Clips, config: ItrConfig, classes: int, progress: bool = True):
     """Train the backbone on the training clips' frames; returns the network and its loss per epoch."""
     torch = _torch()
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
-    network = build_backbone(config, classes)
-    optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
-    loss_fn = torch.nn.CrossEntropyLoss()
+    network, optimiser, loss_fn, rng = _training_start(build_backbone, config, classes, 0)
     losses = []
     bar = _progress(range(config.epochs), "features: backbone", progress, unit="epoch")
     for _ in bar:
@@ -345,11 +351,7 @@ def gcn_logits(network, graphs: Sequence[ItrGraph], thresholds: np.ndarray, feat
 def train_gcn(graphs: Sequence[ItrGraph], labels: np.ndarray, thresholds: np.ndarray, config: ItrConfig,
               classes: int, progress: bool = True):
     torch = _torch()
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed + 1)
-    network = build_gcn(config, classes)
-    optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
-    loss_fn = torch.nn.CrossEntropyLoss()
+    network, optimiser, loss_fn, rng = _training_start(build_gcn, config, classes, 1)
     losses = []
     bar = _progress(range(config.gcn_epochs), "features: R-GCN", progress, unit="epoch")
     for _ in bar:
@@ -379,11 +381,7 @@ def spatial_input(maps: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
 def train_spatial(maps: np.ndarray, labels: np.ndarray, thresholds: np.ndarray, config: ItrConfig,
                   classes: int, progress: bool = True):
     torch = _torch()
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed + 2)
-    network = build_spatial(config, classes)
-    optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
-    loss_fn = torch.nn.CrossEntropyLoss()
+    network, optimiser, loss_fn, rng = _training_start(build_spatial, config, classes, 2)
     inputs = torch.from_numpy(spatial_input(maps, thresholds))
     targets = torch.from_numpy(labels)
     for _ in _progress(range(config.spatial_epochs), "features: spatial model", progress, unit="epoch"):
@@ -564,10 +562,13 @@ def train_features(episodes: Sequence[Episode], labels: Sequence[str], config: I
     timings: dict[str, float] = {}
 
     mark = time.perf_counter()
-    parts, first_frames = [], {}
+    # The demonstration drawn in activation_map.png: the first held-out one, kept from the decoding.
+    example = test_eps[0] if test_eps else train_eps[0]
+    parts, example_frames = [], None
     for episode in _progress(train_eps + test_eps, "features: decoding", progress, unit="episode"):
         frames = read_frames(episode, config.image_size)
-        first_frames[episode.index] = frames[0]
+        if episode is example and pictures is not None:
+            example_frames = frames
         parts.append(episode_clips(episode, labels, config, frames))
     train_clips = concatenate(parts[:len(train_eps)])
     test_clips = concatenate(parts[len(train_eps):])
@@ -634,8 +635,7 @@ def train_features(episodes: Sequence[Episode], labels: Sequence[str], config: I
         f"{spatial_ranking['overall'][:10]}; shared in the top N: {metrics['shared_top']}")
     torch.set_num_threads(config.threads)
     if pictures is not None:
-        example = test_eps[0] if test_eps else train_eps[0]
-        frames = read_frames(example, config.image_size)
+        frames = example_frames
         rows, _ = frame_outputs(backbone, frames, np.repeat(frames[:1], len(frames), axis=0), config)
         from learning.perception.itr_plots import draw_activation_map, draw_rankings
 
