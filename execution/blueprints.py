@@ -9,7 +9,9 @@ Each episode logs under ``episodes/<index>/``::
     policy/<scalar>            the policy's own figures (the ITBN-RM's wait_left_s: the wait left
                                before the robot's turn)
     policy/state               the policy's state in words (the ITBN-RM's S_t: open list, event
-                               times, last event, wait)
+                               times, last event, wait; a feature policy's feature state)
+    policy/seen/clip           a visual policy's frames at each decision (a strip of its clip);
+                               its candidates are then the probability of every sub-task
     policy/decisions           each action taken and each person's event detected, with posteriors
     timeline/...               the task's own lanes (its recorder in execution/tasks/): the robot's
                                actions, the participant's response (greeting), when each sub-task's
@@ -73,7 +75,8 @@ class RolloutRecorder(EpisodeHook):
     def window(self, window: PerceptionWindow, observed: str, truth: str | None, before: PolicySnapshot | None,
                decisions: list[Decision]) -> None:
         rec, t = self.recorder, window.end_s
-        rec.state(t, "perception/observed", observed)
+        if observed:  # a visual policy has no observer
+            rec.state(t, "perception/observed", observed)
         if truth is not None:
             rec.state(t, "perception/truth", truth)
         if before is not None:
@@ -82,6 +85,9 @@ class RolloutRecorder(EpisodeHook):
             for name, value in before.scalars.items():
                 rec.scalar(t, f"policy/{name}", value)
             rec.document(t, "policy/state", before.text)
+            if decisions:  # what the policy saw when it decided (a visual policy's clip)
+                for name, image in before.images.items():
+                    rec.image(t, f"policy/seen/{name}", image)
         for decision in decisions:
             rec.text(decision.time_s, "policy/decisions", format_decision(decision, before))
 
@@ -110,9 +116,11 @@ def episode_tab(index: int, title: str, task: str) -> "rrb.Container":
     left[1:1] = get_runtime(task).extra_views(root)
     right = [
         rrb.TimeSeriesView(origin=f"{root}/policy/candidates", name="posterior of each robot action"),
-        rrb.TimeSeriesView(origin=f"{root}/policy", contents=[f"+ {root}/policy/**", f"- {root}/policy/candidates/**"],
+        rrb.TimeSeriesView(origin=f"{root}/policy", contents=[f"+ {root}/policy/**", f"- {root}/policy/candidates/**",
+                                                              f"- {root}/policy/seen/**"],
                            name="the policy's figures (ITBN-RM: wait left, s)"),
         rrb.TextDocumentView(origin=f"{root}/policy/state", name="policy state"),
+        rrb.Spatial2DView(origin=f"{root}/policy/seen", name="what the policy saw at its last decision"),
         rrb.TextLogView(origin=f"{root}/policy/decisions", name="decisions"),
     ]
     return rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*right), name=title)

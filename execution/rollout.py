@@ -49,7 +49,7 @@ from formats.executors import Executor, resolve_executor
 from formats.locking import output_lock, remove_temporaries
 from learning.perception.confusion import load_confusion
 from learning.policies.factory import make_policy
-from learning.policies.pretrained import Policy
+from learning.policies.pretrained import Policy, VisualPolicy
 from execution.observers import observer_names
 from execution.runtime import EpisodeHook, ObserverSpec, Session
 from execution.tasks import get_runtime
@@ -118,6 +118,7 @@ class RolloutJob:
     parts_dir: str | None  # per-episode rerun part files
     video_dir: str | None
     recording_id: str
+    time_limit_s: float | None = None
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence) -> tuple[dict[str, Any], float]:
         began = time.perf_counter()
@@ -132,7 +133,7 @@ class RolloutJob:
             hooks.append(VideoHook(Path(self.video_dir) / f"episode_{index:06d}.mp4", self.width, self.height))
         try:
             record = runtime.run_episode(policy, index, seed_seq, self.observer, self.width, self.height,
-                                         self.preset, self.render, hooks)
+                                         self.preset, self.render, hooks, self.time_limit_s)
         finally:
             if recorder is not None:
                 recorder.close()
@@ -177,7 +178,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             rerun_path: str | Path | None = None, video: bool = False, width: int | None = None,
             height: int | None = None, preset: str = "fast", render: bool = True, progress: bool = True,
             observer_model: str | Path | None = None, report: Callable[[str], None] | None = None,
-            executor: Executor | None = None) -> dict[str, Any]:
+            executor: Executor | None = None, frame_drop: float = 0.0,
+            time_limit_s: float | None = None) -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
 
     The episodes run on ``executor`` (default: ``workers`` local processes).
@@ -187,18 +189,36 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
 
     ``render=False`` skips the camera (the oracle and noisy observers read the simulator's ground
     truth, not the frames), for speed; frames are rendered otherwise, at ``width x height``.
+
+    A policy that watches the camera itself (a :class:`~learning.policies.pretrained.VisualPolicy`,
+    the tea's ``maxent`` and ``bc``) runs with ``observer="learned"`` only: it is its own perception.
+    ``frame_drop`` loses each frame with that probability before perception sees it;
+    ``time_limit_s`` replaces the task's time limit.
     """
     model_dir, out = Path(model_dir), Path(out)
     rerun_path = Path(rerun_path) if rerun_path is not None else None
     runtime = get_runtime(task)
     _check(episodes, observer, rerun_path, video, render)
     executor = resolve_executor(executor, workers)
+    if not 0.0 <= frame_drop <= 1.0:
+        raise UserError(f"--frame-drop must be in [0, 1], got {frame_drop}")
+    if time_limit_s is not None and not 0 < time_limit_s < float("inf"):
+        raise UserError(f"--time-limit must be a positive number of seconds, got {time_limit_s}")
     policy = make_policy(model_dir, action_end="reported")
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
+    visual = isinstance(policy, VisualPolicy)
+    if visual and observer != "learned":
+        raise UserError(f"the {policy.type} policy watches the camera through its own features: "
+                        "roll out with --observer learned")
+    if visual and observer_model is not None:
+        raise UserError(f"--observer-model does not apply to the {policy.type} policy (its features are its perception)")
+    if frame_drop > 0 and not render:
+        raise UserError("--frame-drop loses camera frames: leave out --no-render")
     confusion = load_confusion(Path(confusion_path) if confusion_path is not None else None)
-    width = runtime.rollout_size[0] if width is None else width
-    height = runtime.rollout_size[1] if height is None else height
+    default_size = (policy.model.config.image_size,) * 2 if visual else runtime.rollout_size
+    width = default_size[0] if width is None else width
+    height = default_size[1] if height is None else height
     if width < 1 or height < 1:
         raise UserError(f"--width and --height must be at least 1, got {width}x{height}")
     if render:
@@ -206,7 +226,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         from sim.scenes import load_scene
 
         check_size(load_scene(task).model, width, height)
-    if observer == "learned" and observer_model is None:
+    if observer == "learned" and observer_model is None and not visual:
         observer_model = model_dir  # the perception trained with the policy (tlfd train --perception srl)
     if observer == "learned" and not render:
         raise UserError("--observer learned watches the camera: leave out --no-render")
@@ -216,14 +236,15 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
                 "observer_model": None if observer_model is None else str(observer_model), "seed": seed,
                 "confusion": confusion,
                 "width": width, "height": height, "preset": preset, "render": render, "video": video,
-                "rerun": rerun_path is not None}
+                "rerun": rerun_path is not None, "frame_drop": frame_drop, "time_limit_s": time_limit_s}
     with output_lock(out):
         remove_temporaries(out, out / ".episodes", out / "videos", parts)
         resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
         recording_id = f"rollout-{task}-{seed}"
-        spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model))
+        spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model), frame_drop)
         job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
-                         str(parts) if parts else None, str(out / "videos") if video else None, recording_id)
+                         str(parts) if parts else None, str(out / "videos") if video else None, recording_id,
+                         time_limit_s)
 
         seeds = rollout_seeds(seed, episodes)
         records = {i: record for i, (record, _) in resumed.items()}
@@ -247,7 +268,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         per_episode = [records[i] for i in range(episodes)]
         successes = sum(e["success"] for e in per_episode)
         info: dict[str, Any] = {
-            "task": task, "model": str(model_dir), "observer": observer, "seed": seed, "episodes": episodes,
+            "task": task, "model": str(model_dir), "policy": policy.type, "observer": observer, "seed": seed,
+            "episodes": episodes, "frame_drop": frame_drop, "time_limit_s": time_limit_s,
             "confusion": confusion if observer == "noisy" else None,
             "render": {"width": width, "height": height, "preset": preset} if render else None,
             "per_episode": per_episode,
@@ -281,9 +303,12 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             shutil.rmtree(parts, ignore_errors=True)
         shutil.rmtree(out / ".episodes", ignore_errors=True)
     if report is not None:
+        seen = (f"the {policy.type} policy's own perception of the camera" if visual else
+                f"{observer} observer; {info['aggregated']['windows_misread']}/{info['aggregated']['windows']} "
+                "windows misread")
+        lost = f"; {frame_drop:.0%} of frames lost" if frame_drop > 0 else ""
         report(f"{task}: {successes}/{episodes} rollouts successful, pc_success {info['aggregated']['pc_success']:.1f} "
-               f"({observer} observer; {info['aggregated']['windows_misread']}/{info['aggregated']['windows']} "
-               f"windows misread)")
+               f"({seen}{lost})")
         runtime.report(info, report)
         report(f"results: {out / 'eval_info.json'}" + (f"; recording: {rerun_path}" if rerun_path else ""))
     return info

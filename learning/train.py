@@ -73,6 +73,10 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     """
     if perception not in PERCEPTIONS:
         raise UserError(f"--perception must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
+    from learning.policies.factory import FEATURE_POLICIES
+
+    if policy in FEATURE_POLICIES and not features:
+        raise UserError(f"--policy {policy} chooses the tea's sub-tasks from its video features: add --features")
     cls = policy_class(policy)
     config = config if config is not None else cls.default_config()
     dataset = load_dataset(data_dir, task)
@@ -97,7 +101,8 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
         if perception == "srl":
             config = _train_srl(data, staging, config, perception_config, shown)
         if features:
-            _train_features(dataset, data, staging, features_config, shown)
+            _train_features(dataset, data, staging, features_config, shown,
+                            top=getattr(config, "top_features", 30), ranking=getattr(config, "ranking", "temporal"))
         cls.train(data, staging, config, shown)
         _replace_folder(staging, target)
     finally:
@@ -131,7 +136,7 @@ def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config:
 
 
 def _train_features(dataset, data: TrainingData, folder: Path, config: Any,
-                    report: Callable[[str], None] | None) -> None:
+                    report: Callable[[str], None] | None, top: int = 30, ranking: str = "temporal") -> None:
     """Train the tea's feature module into ``folder/features`` on every successful demonstration of
     the dataset, less its own held-out demonstrators."""
     from learning.perception.modeling_itr import train_features
@@ -144,7 +149,7 @@ def _train_features(dataset, data: TrainingData, folder: Path, config: Any,
 
     model = train_features(dataset.episodes, dataset.labels, config, report, pictures=target)
     model.save(target)
-    fit_and_save_policies(model, dataset.episodes, target, report=report)
+    fit_and_save_policies(model, dataset.episodes, target, top=top, ranking=ranking, report=report)
     data.info["features"] = {"kind": "itr", "split": model.record["split"]}
 
 

@@ -14,3 +14,14 @@ def ray_session():
     ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level=logging.ERROR)
     yield ray
     ray.shutdown()
+
+
+@pytest.fixture(scope="session")
+def tiny_tea(tmp_path_factory):
+    """Four 32x32 tea demonstrations of the first two sub-tasks by two demonstrators (the feature
+    tests' dataset, generated once per run)."""
+    from sim.tasks.tea.dataset import generate_tea
+
+    out = tmp_path_factory.mktemp("tea-features") / "data"
+    generate_tea(out, 4, seed=11, width=32, height=32, demonstrators=2, subtasks=2, workers=2, progress=False)
+    return out

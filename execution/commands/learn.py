@@ -21,8 +21,12 @@ def register(subparsers) -> None:
                     "labels of a dataset's training participants, and save it with a picture of its structure.",
     )
     train.add_argument("task", choices=names, help="the task of the dataset")
-    train.add_argument("--policy", choices=sorted(POLICY_CLASSES), default=DEFAULT_POLICY,
-                       help=f"the kind of policy to learn (default {DEFAULT_POLICY}: TR-LfD's ITBN-RM)")
+    train.add_argument("--policy", choices=sorted(POLICY_CLASSES), default=None,
+                       help=f"the kind of policy to learn (default {DEFAULT_POLICY}: TR-LfD's ITBN-RM; with --features: "
+                            "maxent, the MSS paper's feature-constrained max-entropy policy; bc: its behaviour-cloning "
+                            "baseline)")
+    train.add_argument("--top-features", type=positive_int, default=None, metavar="N",
+                       help="maxent and bc: the policy reads the top N ranked features (default 30)")
     train.add_argument("--data", type=Path, required=True, help="the dataset directory (with dataset.json)")
     train.add_argument("--out", type=output_dir, required=True, help="the model directory to write")
     train.add_argument("--perception", choices=("none", "srl"), default="none",
@@ -84,8 +88,16 @@ def run_train(args: argparse.Namespace) -> int:
     from learning.policies.factory import policy_class
     from learning.train import train_model
 
+    from learning.policies.factory import DEFAULT_POLICY
+
+    if args.policy is None:
+        args.policy = "maxent" if args.features else DEFAULT_POLICY
     cls = policy_class(args.policy)
     config = cls.load_config(args.config) if args.config is not None else cls.default_config()
+    if args.top_features is not None:
+        if not hasattr(config, "top_features"):
+            raise UserError(f"--top-features does not apply to --policy {args.policy}")
+        config.top_features = args.top_features
     if args.estimator is not None:
         if not hasattr(config, "estimator"):
             raise UserError(f"--estimator does not apply to --policy {args.policy}")

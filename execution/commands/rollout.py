@@ -9,6 +9,26 @@ from execution.commands.arguments import (add_executor_arguments, executor_from,
                                           positive_int)
 
 
+def probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
 def _common(parser: argparse.ArgumentParser, width: int, height: int, observers: tuple[str, ...]) -> None:
     parser.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
     parser.add_argument("--episodes", type=positive_int, required=True, help="number of rollouts")
@@ -27,8 +47,16 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int, observers:
     parser.add_argument("--rerun", type=Path, metavar="PATH.rrd",
                         help="record camera, observations, the policy's decisions and state to a .rrd file")
     parser.add_argument("--video", action="store_true", help="write each episode's camera to OUT/videos/")
-    parser.add_argument("--width", type=positive_int, default=width, help=f"camera width (default {width})")
-    parser.add_argument("--height", type=positive_int, default=height, help=f"camera height (default {height})")
+    parser.add_argument("--width", type=positive_int, default=None,
+                        help=f"camera width (default {width}; a policy that watches the camera: the size it learned from)")
+    parser.add_argument("--height", type=positive_int, default=None,
+                        help=f"camera height (default {height}; a policy that watches the camera: the size it learned from)")
+    parser.add_argument("--frame-drop", type=probability, default=0.0, metavar="P",
+                        help="lose each camera frame with probability P before perception sees it (a run-time fault; "
+                             "default 0)")
+    parser.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
+                        help="end an episode that has not finished after S simulated seconds (default: the task's, "
+                             "tea 300, greeting 45)")
     parser.add_argument("--preset", choices=("fast", "full"), default="fast", help="rendering look (default fast)")
     parser.add_argument("--no-render", dest="render", action="store_false",
                         help="do not film the camera: faster; the oracle and noisy observers read the "
@@ -57,5 +85,6 @@ def run(args: argparse.Namespace) -> int:
     rollout(args.task, args.model, args.episodes, args.out, seed=args.seed, executor=executor_from(args),
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
             width=args.width, height=args.height, preset=args.preset, render=args.render,
-            observer_model=args.observer_model, report=print)
+            observer_model=args.observer_model, frame_drop=args.frame_drop, time_limit_s=args.time_limit,
+            report=print)
     return 0

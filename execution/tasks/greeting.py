@@ -204,7 +204,7 @@ class GreetingSession:
 
 def run_greeting_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                          width: int = 64, height: int = 48, preset: str = "fast", render: bool = True,
-                         hooks: Sequence[EpisodeHook] = ()) -> dict[str, Any]:
+                         hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None) -> dict[str, Any]:
     """One greeting rollout under ``policy``; returns its ``per_episode`` record.
 
     ``seed_seq`` gives the participant, the world's and the observer's randomness (four streams).
@@ -214,6 +214,7 @@ def run_greeting_episode(policy: Policy, index: int, seed_seq: np.random.SeedSeq
     spec = policy.windows
     session = GreetingSession(scenario, np.random.default_rng(behaviour_seq), np.random.default_rng(layout_seq),
                               spec.window_frames, spec.stride_frames, width, height, preset, render,
+                              **({} if max_duration_s is None else {"max_duration_s": max_duration_s}),
                               streams=policy.perception_streams)
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     plan = scenario.plan
@@ -343,8 +344,9 @@ class GreetingRuntime(TaskRuntime):
 
     def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
-                    hooks: Sequence[EpisodeHook] = ()) -> dict[str, Any]:
-        return run_greeting_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks)
+                    hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
+        return run_greeting_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks,
+                                    time_limit_s)
 
     def extra_views(self, root: str) -> list[Any]:
         """With learned perception: each modality's probability of each class, window by window."""

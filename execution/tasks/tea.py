@@ -6,8 +6,13 @@ demonstrations' own :class:`~sim.tasks.tea.world.TeaWorld` skills (keyframe traj
 mink) at the keyframes' speed, while the loop goes on filming at 10 fps and observing.
 
 A rollout succeeds when the task state read from the simulator shows every sub-task's effect
-reached, in an order the task allows (:func:`sim.tasks.tea.task.is_allowed`); a skill that fails
-ends the rollout.
+reached, in an order the task allows (:func:`sim.tasks.tea.task.is_allowed`).
+
+A skill that fails ends the rollout of a policy that is only told its actions' ends (the ITBN):
+it cannot tell a failed action from a done one. A policy that sees (a
+:class:`~learning.policies.pretrained.VisualPolicy`) chooses again from what it now sees, and the
+episode goes on until a terminal sub-task's skill succeeds or the time limit; ``recovered`` marks an
+episode that succeeded after a failed skill.
 """
 
 from __future__ import annotations
@@ -42,8 +47,10 @@ class TeaSession:
 
     def __init__(self, layout_rng: np.random.Generator, rng: np.random.Generator, window_frames: int,
                  stride_frames: int, width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
-                 max_duration_s: float = 300.0, tail_s: float = 0.5, camera: str = CAMERA):
+                 max_duration_s: float = 300.0, tail_s: float = 0.5, camera: str = CAMERA,
+                 stop_on_failure: bool = True):
         self.fps = PERCEPTION_FPS
+        self.stop_on_failure = stop_on_failure
         self.world = TeaWorld(layout_rng, rng)
         self.initial_object_poses = self.world.object_poses()
         self.renderer = SceneRenderer(self.world.model, width, height, preset) if render else None
@@ -61,22 +68,27 @@ class TeaSession:
     # -- the loop's side -------------------------------------------------------------------------
     @property
     def failed_skill(self) -> SkillResult | None:
-        """The skill that failed (the episode stops there), if one did."""
+        """The first skill that failed (with ``stop_on_failure`` the episode stops there), if one did."""
         return next((r for r in self.results if not r.success), None)
 
     @property
+    def stopped(self) -> bool:
+        """A skill failed and the episode stops there."""
+        return self.stop_on_failure and self.failed_skill is not None
+
+    @property
     def timed_out(self) -> bool:
-        return self.ended_at is None and self.world.t >= self.max_duration_s
+        return self.ended_at is None and self.world.t >= self.max_duration_s - 1e-6  # ticks' rounding
 
     @property
     def ended_at(self) -> float | None:
         last = self.results[-1] if self.results else None
-        return last.end_s if last is not None and last.label in TERMINAL_SUBTASKS else None
+        return last.end_s if last is not None and last.label in TERMINAL_SUBTASKS and last.success else None
 
     @property
     def done(self) -> bool:
         ended = self.ended_at
-        return self.failed_skill is not None or self.timed_out or (ended is not None and self.world.t >= ended + self.tail_s - 1e-9)
+        return self.stopped or self.timed_out or (ended is not None and self.world.t >= ended + self.tail_s - 1e-9)
 
     @property
     def robot_busy(self) -> bool:
@@ -135,7 +147,7 @@ class TeaSession:
     def outcome(self) -> str:
         """Why the episode failed; empty when every effect was reached in an allowed order."""
         failed = self.failed_skill
-        if failed is not None:
+        if self.stopped:
             return f"{failed.label} failed: {failed.reason}"
         if self.timed_out:
             return f"no {' or '.join(sorted(TERMINAL_SUBTASKS))} within {self.max_duration_s:g} s"
@@ -155,21 +167,27 @@ class TeaSession:
 
 def run_tea_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
-                    hooks: Sequence[EpisodeHook] = (), max_duration_s: float = 300.0) -> dict[str, Any]:
+                    hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None) -> dict[str, Any]:
     """One tea rollout under ``policy``; returns its ``per_episode`` record.
 
     ``seed_seq`` gives the placement, the world's and the observer's randomness (three streams).
     """
+    from learning.policies.pretrained import VisualPolicy
+
     layout_seq, world_seq, observer_seq = seed_seq.spawn(3)
     spec = policy.windows
     session = TeaSession(np.random.default_rng(layout_seq), np.random.default_rng(world_seq), spec.window_frames,
-                         spec.stride_frames, width, height, preset, render, max_duration_s)
+                         spec.stride_frames, width, height, preset, render,
+                         TeaMakingEnv.max_duration_s if max_duration_s is None else max_duration_s,
+                         stop_on_failure=not isinstance(policy, VisualPolicy))
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     world = session.world
     errors = [[r.tracking_error_mean_m, r.tracking_error_max_m] for r in session.results if r.end_s > r.start_s]
     return episode_record(index, seed_seq, failure, trace, world.t, {
         "actions": [r.label for r in session.results],
         "failure": failure or None,
+        "failed_skills": [[r.label, r.reason] for r in session.results if not r.success],
+        "recovered": not failure and any(not r.success for r in session.results),
         "effects_order": session.effects_order(),
         "task_state": world.task_state(),
         "effect_times_s": {k: None if v is None else round(v, 6) for k, v in world.task_timeline().items()},
@@ -217,7 +235,7 @@ class TeaMakingEnv(PerceptionEnv):
                           self.preset, True, self.max_duration_s)
 
     def _stopped(self) -> bool:
-        return self.session.failed_skill is not None
+        return self.session.stopped
 
     def _success(self) -> bool:
         return not self.session.outcome()
@@ -261,8 +279,29 @@ class TeaRuntime(TaskRuntime):
 
     def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
-                    hooks: Sequence[EpisodeHook] = ()) -> dict[str, Any]:
-        return run_tea_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks)
+                    hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
+        return run_tea_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks, time_limit_s)
+
+    def summarise(self, per_episode: list[dict[str, Any]]) -> dict[str, Any]:
+        """The orders the rollouts performed (each with its successes), and how often a failed skill
+        was followed by success."""
+        orders: dict[str, dict[str, int]] = {}
+        for e in per_episode:
+            row = orders.setdefault(" ".join(e["actions"]), {"episodes": 0, "successes": 0})
+            row["episodes"] += 1
+            row["successes"] += int(e["success"])
+        failed = [e for e in per_episode if e.get("failed_skills")]
+        return {"orders": dict(sorted(orders.items(), key=lambda item: -item[1]["episodes"])),
+                "recovery": {"episodes_with_failed_skill": len(failed),
+                             "recovered": sum(bool(e.get("recovered")) for e in failed)}}
+
+    def report(self, info: dict[str, Any], report: Callable[[str], None]) -> None:
+        successful = [order for order, row in info["orders"].items() if row["successes"]]
+        report(f"{len(successful)} different sub-task order(s) among the successful rollouts")
+        recovery = info["recovery"]
+        if recovery["episodes_with_failed_skill"]:
+            report(f"a skill failed in {recovery['episodes_with_failed_skill']} episode(s); "
+                   f"{recovery['recovered']} of them still succeeded")
 
     def recorder(self, path: Path, recording_id: str, index: int) -> TeaRecorder:
         return TeaRecorder(path, recording_id, index, CAMERA)

@@ -19,7 +19,10 @@ POLICY_CLASSES: dict[str, str] = {
     "itbn": "learning.policies.modeling_itbn:ItbnPolicy",
     "reactive": "learning.policies.modeling_reactive:ReactivePolicy",
     "drqn": "learning.policies.modeling_drqn:DrqnPolicy",
+    "maxent": "learning.policies.modeling_maxent:MaxEntFeaturePolicy",
+    "bc": "learning.policies.modeling_bc:BcFeaturePolicy",
 }
+FEATURE_POLICIES = ("maxent", "bc")  # tea policies over the video features (they need --features)
 DEFAULT_POLICY = "itbn"
 
 

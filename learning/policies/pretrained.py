@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+import numpy as np
+
 from formats.errors import UserError
 from learning.dataset import Dataset, Episode
 from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
@@ -62,6 +64,7 @@ class PolicySnapshot:
     candidates: dict[str, float]
     scalars: dict[str, float]
     text: str
+    images: dict[str, np.ndarray] = field(default_factory=dict)  # named pictures (a visual policy's clip)
 
 
 @dataclass(frozen=True)
@@ -171,3 +174,58 @@ class Policy(ABC):
     @abstractmethod
     def load_config(cls, path: Path) -> Any:
         """A configuration file of this policy (the fields of its dataclass)."""
+
+
+@dataclass(frozen=True, slots=True)
+class CameraFrames:
+    """All a :class:`VisualPolicy` is ever given: camera frames and the times they were filmed.
+
+    ``frames[i]`` (uint8 ``(H, W, 3)``) was filmed at ``times[i]`` seconds; lost frames are simply
+    absent (``len(times)`` may be 0). There is no other field, and the class has slots: no task
+    state, observer class or executor report can ride along.
+    """
+
+    times: np.ndarray  # (n,) seconds
+    frames: np.ndarray  # (n, H, W, 3) uint8
+
+    def __post_init__(self) -> None:
+        if self.frames.ndim != 4 or self.frames.shape[-1] != 3 or len(self.frames) != len(self.times):
+            raise ValueError(f"CameraFrames: frames must be (n, H, W, 3) with one time each, got "
+                             f"{self.frames.shape} and {len(self.times)} times")
+
+
+class VisualPolicy(Policy):
+    """A policy whose only input is the camera (the MSS paper's robot watching the table).
+
+    The loop hands it every frame it filmed (less those lost) through :meth:`see`, and asks
+    :meth:`decide` for the next action only while the robot is idle. It is told nothing else:
+    :meth:`step` and :meth:`action_finished`, the window and executor-report inputs of other
+    policies, raise, and :meth:`see` accepts nothing but :class:`CameraFrames`. So whatever the
+    policy knows of what has been done, it saw.
+    """
+
+    def step(self, window: ObservationWindow) -> str | None:
+        raise TypeError(f"the {self.type} policy sees camera frames only: the loop calls see() and decide()")
+
+    def action_finished(self, end_s: float) -> None:
+        raise TypeError(f"the {self.type} policy takes no executor report")
+
+    def see(self, frames: CameraFrames) -> None:
+        """Take the frames filmed since the last call."""
+        if type(frames) is not CameraFrames:
+            raise TypeError(f"a visual policy sees CameraFrames only, not {type(frames).__name__}")
+        self._see(frames)
+
+    def decide(self, t: float) -> str | None:
+        """The robot is idle at ``t``: the action to start now, or None (none can be chosen yet)."""
+        if not isinstance(t, float):
+            raise TypeError(f"decide takes the time only (a float), not {type(t).__name__}")
+        return self._decide(t)
+
+    @abstractmethod
+    def _see(self, frames: CameraFrames) -> None:
+        """Keep what the policy needs of ``frames``."""
+
+    @abstractmethod
+    def _decide(self, t: float) -> str | None:
+        """Choose from what was seen."""

@@ -21,12 +21,7 @@ TINY = ItrConfig(image_size=32, clip_frames=16, channels=[8, 16], bottleneck=8, 
                  crop_pixels=2, gcn_hidden=16, gcn_epochs=4, spatial_epochs=4, threads=1)
 
 
-@pytest.fixture(scope="module")
-def tiny_tea(tmp_path_factory):
-    """Four demonstrations of the first two sub-tasks by two demonstrators, at 32x32."""
-    out = tmp_path_factory.mktemp("tea-features") / "data"
-    generate_tea(out, 4, seed=11, width=32, height=32, demonstrators=2, subtasks=2, workers=2, progress=False)
-    return out
+# ``tiny_tea`` (tests/conftest.py): four demonstrations of the first two sub-tasks by two demonstrators, at 32x32.
 
 
 def _train(data, out, capsys=None):

@@ -1,0 +1,250 @@
+"""The tea's feature-constrained max-entropy policy in the closed loop: the camera in, a sub-task out.
+
+The MSS paper's robot (section III-C) watches the table; when it is idle, the features of the most
+recent frames, each reduced to its maximum, are the state of a stochastic policy over sub-tasks
+(equation 6, fitted in :mod:`learning.maxent`). Here that is a :class:`VisualPolicy`: the loop
+gives it nothing but :class:`CameraFrames`, and asks it for a sub-task while the robot is idle.
+
+**The state at a decision** is the one :mod:`learning.tea_decisions` trains on, built from the
+frames alone:
+
+- *recent*: the backbone's reduced map of a clip of ``clip_frames`` frames sampled evenly from
+  the frames seen since the policy's previous decision (for the first decision: every frame seen
+  so far, the table as it stands), each feature reduced to its maximum over the clip and divided
+  by its threshold. The frames since the last decision are those of the sub-task it chose, as a
+  demonstration's segment is.
+- *history*: the element-wise maximum of every recent half so far (what has been done, for
+  varied orders).
+- The background of the backbone's input is the first frame the policy saw.
+
+The policy picks the most probable sub-task (the policy's mode; ties: the first label). A frame
+the camera lost is simply absent; with no frame since the last decision the policy waits (a
+camera that loses every frame gets no decision, and the episode times out). A skill that failed
+is seen, not reported: the policy chooses again from the frames of the attempt, and repeating the
+sub-task is a valid choice.
+
+On disk (``tlfd train tea --features [--policy maxent]``): ``config.json`` (``"type": "maxent"``,
+:class:`~learning.policies.configuration_maxent.MaxEntConfig`), ``model.json`` (the terminal
+sub-tasks, the training split) and ``features/`` (the backbone, thresholds, rankings and the fitted
+lambdas in ``features/policies.json``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from formats.atomic import write_json_atomic
+from formats.errors import ModelError, UserError
+from formats.jsonfile import read_json_object
+from learning.perception.labels import WindowSpec
+from learning.policies.configuration_maxent import FeaturePolicyConfig, MaxEntConfig
+from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData, VisualPolicy
+
+FORMAT = "tlfd-feature-policy"
+VERSION = 1
+PREVIEW_FRAMES = 8  # frames of a decision's clip shown in a recording
+
+
+class _OneThread:
+    """The backbone on one torch thread while the block runs: the loop runs one episode per process,
+    and small convolutions on two threads beside a simulator only spin."""
+
+    def __enter__(self):
+        import torch
+
+        self.before = torch.get_num_threads()
+        torch.set_num_threads(1)
+
+    def __exit__(self, *exc):
+        import torch
+
+        torch.set_num_threads(self.before)
+
+
+def terminal_subtasks(episodes) -> list[str]:
+    """The sub-tasks that end the demonstrations (the task is over once one of them is done)."""
+    ends = set()
+    for episode in episodes:
+        segments = sorted(episode.segments, key=lambda s: s.start_frame)
+        if segments:
+            ends.add(segments[-1].label)
+    return sorted(ends)
+
+
+class FeaturePolicy(VisualPolicy):
+    """A policy over the tea's video features (see the module docstring); subclasses choose the scorer."""
+
+    type: ClassVar[str] = "maxent"
+    config_class: ClassVar[type[FeaturePolicyConfig]] = MaxEntConfig
+    scorer_name: ClassVar[str] = "maxent"  # which of policies.json's fits it uses
+
+    def __init__(self, config: FeaturePolicyConfig, record: dict[str, Any], features_model, features: list[int],
+                 scorer) -> None:
+        super().__init__("observed")
+        self.config, self.record = config, record
+        self.model, self.features, self.scorer = features_model, features, scorer
+        self.labels = tuple(features_model.labels)
+        self.latencies_s: list[float] = []
+        self.reset()
+
+    # -- the Policy contract -------------------------------------------------------------------
+    @property
+    def task(self) -> str:
+        return "tea"
+
+    @property
+    def windows(self) -> WindowSpec:
+        return self.config.windows
+
+    @property
+    def fps(self) -> float:
+        return self.config.fps
+
+    @property
+    def training(self) -> dict[str, Any]:
+        return self.record["training"]
+
+    def demonstrated_repeats(self, label: str) -> int:
+        return 1 if label in self.labels else 0
+
+    @property
+    def finished(self) -> bool:
+        return self._last_action in self.record["terminal"]
+
+    def reset(self) -> None:
+        self.decisions: list[Decision] = []
+        self._pending: list[np.ndarray] = []  # frames seen since the last decision
+        self._seen_until = -np.inf
+        self._background: np.ndarray | None = None
+        self._history: np.ndarray | None = None
+        self._last_action: str | None = None
+        self._last: dict[str, Any] | None = None  # the last decision's state, for snapshots
+
+    # -- seeing and deciding ---------------------------------------------------------------------
+    def _see(self, frames: CameraFrames) -> None:
+        size = self.model.config.image_size
+        for t, frame in zip(frames.times, frames.frames):
+            if t <= self._seen_until:  # a frame of an overlapping window, seen already
+                continue
+            if frame.shape[:2] != (size, size):
+                import cv2
+
+                frame = cv2.resize(frame, (size, size), interpolation=cv2.INTER_AREA)
+            if self._background is None:
+                self._background = frame
+            self._pending.append(frame)
+            self._seen_until = float(t)
+
+    def state(self, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(state, recent, history) after a clip of frames, the history not yet updated."""
+        with _OneThread():
+            reduced = self.model.reduced_map(clip, self._background)
+        recent = reduced.max(axis=0) / np.maximum(self.model.thresholds, 1e-6)
+        history = recent if self._history is None else np.maximum(self._history, recent)
+        return np.concatenate([recent[self.features], history[self.features]]), recent, history
+
+    def _decide(self, t: float) -> str | None:
+        if not self._pending:
+            return None  # nothing seen since the last decision: no new state to decide on
+        from learning.perception.modeling_itr import clip_indices
+
+        began = time.perf_counter()
+        pending = np.stack(self._pending)
+        clip = pending[clip_indices(0, len(pending), self.model.config.clip_frames)]
+        state, recent, history = self.state(clip)
+        probabilities = self.scorer.probabilities(state[None])[0]
+        choice = int(np.argmax(probabilities))
+        self.latencies_s.append(time.perf_counter() - began)
+        label = self.labels[choice]
+        preview = pending[clip_indices(0, len(pending), PREVIEW_FRAMES)]
+        self._last = {"t": t, "probabilities": probabilities, "recent": recent, "history": history,
+                      "frames": len(pending), "preview": np.concatenate(list(preview), axis=1)}
+        self._history, self._pending, self._last_action = history, [], label
+        self.decisions.append(Decision(t, label, "action", float(probabilities[choice])))
+        return label
+
+    def snapshot(self, t: float) -> PolicySnapshot:
+        last = self._last
+        if last is None:
+            return PolicySnapshot(t, {}, {"frames_since_decision": float(len(self._pending))},
+                                  f"**t = {t:.2f} s** · no decision yet ({len(self._pending)} frames seen)")
+        candidates = {label: float(p) for label, p in zip(self.labels, last["probabilities"])}
+        shown = self.features[:10]
+        rows = "\n".join(f"| {f} | {last['recent'][f]:.2f} | {last['history'][f]:.2f} |" for f in shown)
+        text = (f"**last decision at {last['t']:.1f} s**: {self._last_action} "
+                f"(p = {max(candidates.values()):.3f}) from a clip of {last['frames']} frames\n\n"
+                f"{self.type} over the top {len(self.features)} {self.config.ranking} features; the first ten "
+                f"(value / threshold):\n\n| feature | recent | history |\n|---|---|---|\n{rows}")
+        return PolicySnapshot(t, candidates, {"frames_since_decision": float(len(self._pending))}, text,
+                              {"clip": last["preview"]})
+
+    # -- on disk ---------------------------------------------------------------------------------
+    @classmethod
+    def default_config(cls) -> FeaturePolicyConfig:
+        return cls.config_class()
+
+    @classmethod
+    def load_config(cls, path: Path) -> FeaturePolicyConfig:
+        return cls.config_class.load(path)
+
+    @classmethod
+    def from_pretrained(cls, model_dir: Path, **_: Any) -> "FeaturePolicy":
+        from learning.perception.modeling_itr import FeatureModel
+        from learning.tea_decisions import load_policies
+
+        model_dir = Path(model_dir)
+        try:
+            config = cls.config_class.load(model_dir / "config.json")
+        except ValueError as error:
+            raise ModelError(f"{model_dir / 'config.json'}: {error}") from None
+        path = model_dir / "model.json"
+        record = read_json_object(path, ModelError, hint=f"train with `tlfd train tea --features --policy {cls.type}`")
+        if record.get("format") != FORMAT or record.get("version") != VERSION:
+            raise ModelError(f"{path}: not a {FORMAT} version {VERSION} file")
+        if not (isinstance(record.get("terminal"), list) and record["terminal"]
+                and isinstance(record.get("training"), dict)):
+            raise ModelError(f"{path}: fields 'terminal' (sub-tasks) and 'training' (an object) are needed")
+        features_model = FeatureModel.load(model_dir / "features")
+        features, maxent, bc = load_policies(model_dir / "features", features_model.labels)
+        if len(features) != min(config.top_features, features_model.config.bottleneck):
+            raise ModelError(f"{model_dir / 'features' / 'policies.json'}: fitted on {len(features)} features, "
+                             f"config.json asks for the top {config.top_features}")
+        return cls(config, record, features_model, features, maxent if cls.scorer_name == "maxent" else bc)
+
+    @classmethod
+    def train(cls, data: TrainingData, out_dir: Path, config: FeaturePolicyConfig | None = None,
+              report: Callable[[str], None] | None = None) -> Path:
+        """Save the policy beside the features that ``tlfd train tea --features`` trained into
+        ``out_dir/features`` (their ``policies.json`` holds the fitted max-entropy and BC policies)."""
+        config = config or cls.default_config()
+        out_dir = Path(out_dir)
+        policies = out_dir / "features" / "policies.json"
+        if data.dataset.task != "tea" or not policies.is_file():
+            raise UserError(f"--policy {cls.type} chooses the tea's sub-tasks from its video features: "
+                            "train with `tlfd train tea --features`")
+        record = read_json_object(policies, ModelError)
+        split = data.info.get("features", {}).get("split", {})
+        train_ids = set(split.get("train_episodes", []))
+        episodes = [e for e in data.dataset.episodes if e.index in train_ids and e.success]
+        config.save(out_dir / "config.json")
+        write_json_atomic(out_dir / "model.json", {
+            "format": FORMAT, "version": VERSION, "policy": cls.type, "terminal": terminal_subtasks(episodes),
+            "features": record["features"], "ranking": record["ranking"],
+            "training": {**data.info, "test_groups": split.get("test", []), "train_groups": split.get("train", [])}})
+        if report is not None:
+            report(f"{cls.type} policy: top {len(record['features'])} {record['ranking']} features; "
+                   f"model in {out_dir}")
+        return out_dir
+
+
+class MaxEntFeaturePolicy(FeaturePolicy):
+    """The feature-constrained max-entropy policy (equation 6)."""
+
+    type = "maxent"
+    config_class = MaxEntConfig
+    scorer_name = "maxent"

@@ -1,0 +1,170 @@
+"""The tea loop that sees: a feature policy (``tlfd train tea --features``) watches the rendered camera,
+chooses sub-tasks while the robot is idle, and is told nothing else; frames can be lost."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from execution.cli import main
+from execution.rollout import rollout_seeds
+from execution.runtime import FrameDrop, ObserverSpec, camera_frames
+from execution.tasks.tea import run_tea_episode
+from learning.perception.configuration_itr import ItrConfig
+from learning.perception.window import PerceptionWindow
+from learning.policies.factory import make_policy
+from learning.policies.modeling_bc import BcFeaturePolicy
+from learning.policies.modeling_maxent import MaxEntFeaturePolicy
+from learning.policies.pretrained import CameraFrames, VisualPolicy
+
+TINY = ItrConfig(image_size=32, clip_frames=16, channels=[8, 16], bottleneck=8, epochs=2, frames_per_clip=4,
+                 crop_pixels=2, gcn_hidden=16, gcn_epochs=4, spatial_epochs=4, threads=1)
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_tea, tmp_path_factory):
+    """The max-entropy policy on the features of ``tiny_tea`` (tests/conftest.py: four 32x32
+    demonstrations of the first two sub-tasks)."""
+    root = tmp_path_factory.mktemp("tea-visual")
+    data = tiny_tea
+    TINY.save(root / "itr.json")
+    assert main(["train", "tea", "--features", "--features-config", str(root / "itr.json"), "--top-features", "6",
+                 "--data", str(data), "--out", str(root / "maxent")]) == 0
+    return data, root
+
+
+def test_train_tea_features_names_the_feature_policy_in_config_json(trained, tmp_path, capsys):
+    data, root = trained
+    config = json.loads((root / "maxent" / "config.json").read_text())
+    assert config["type"] == "maxent" and config["top_features"] == 6
+    policy = make_policy(root / "maxent")
+    assert isinstance(policy, MaxEntFeaturePolicy) and policy.task == "tea"
+    # The demonstrations did two sub-tasks: the last of them ends the task, as far as the policy learned.
+    assert policy.record["terminal"] == ["add_water"]
+    assert len(policy.features) == 6
+    assert json.loads((root / "maxent" / "features" / "policies.json").read_text())["features"] == policy.features
+    # A feature policy without the features is a one-line error.
+    assert main(["train", "tea", "--policy", "bc", "--data", str(data), "--out", str(tmp_path / "m")]) == 2
+    assert "--features" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_the_policy_sees_camera_frames_only_and_chooses_while_the_robot_is_idle(trained):
+    _, root = trained
+    policy = make_policy(root / "maxent")
+    seen, asked = [], []
+    see, decide = policy.see, policy.decide
+
+    def recording_see(frames):
+        seen.append(frames)
+        return see(frames)
+
+    def recording_decide(t):
+        asked.append(t)
+        return decide(t)
+
+    policy.see, policy.decide = recording_see, recording_decide
+    seed = rollout_seeds(5, 1)[0]
+    record = run_tea_episode(policy, 0, seed, ObserverSpec("learned"), width=32, height=32, max_duration_s=30.0)
+    # Its inputs: CameraFrames (times and pixels, nothing else) and the time of each question.
+    assert seen and all(type(f) is CameraFrames for f in seen)
+    assert not hasattr(seen[0], "__dict__") and set(CameraFrames.__slots__) == {"times", "frames"}
+    assert all(type(t) is float for t in asked)
+    # Every filmed frame reached it once (windows of 10 frames every 10), and it chose sub-tasks.
+    times = np.concatenate([f.times for f in seen])
+    assert len(times) == len(np.unique(times)) == record["windows"] * 10
+    assert record["decisions"] and record["decisions"][0]["action"] in ("turn_on_oven", "add_water")
+    assert record["actions"]  # the chosen skills ran in the simulator
+    # It was asked only while no skill was running: never between a skill's start and its end.
+    for label, start, end in record["action_times_s"]:
+        assert not any(start < t < end - 1e-6 for t in asked), (label, start, end)
+    # The two sub-tasks it learned never finish tea: the episode ends at the time limit, judged by the task state.
+    assert not record["success"] and record["duration_s"] == pytest.approx(30.0, abs=0.01)
+    # The executor-report and window inputs of other policies are refused by the interface.
+    with pytest.raises(TypeError):
+        policy.action_finished(1.0)
+    with pytest.raises(TypeError):
+        VisualPolicy.see(policy, PerceptionWindow(0.0, 1.0, np.zeros(1), np.zeros((1, 32, 32, 3), np.uint8)))
+
+
+def test_frame_drop_one_times_out_without_a_decision(trained, tmp_path, capsys):
+    _, root = trained
+    out = tmp_path / "r"
+    assert main(["rollout", "tea", "--model", str(root / "maxent"), "--observer", "learned", "--episodes", "1",
+                 "--frame-drop", "1.0", "--time-limit", "4", "--out", str(out)]) == 0
+    episode = json.loads((out / "eval_info.json").read_text())["per_episode"][0]
+    assert not episode["success"] and episode["failure"].startswith("no turn_off_oven within 4 s")
+    assert episode["decisions"] == [] and episode["actions"] == []
+    assert episode["frames_lost"] == episode["frames_filmed"] == 40
+    # A feature policy is its own perception: a ground-truth observer is refused, in one line.
+    assert main(["rollout", "tea", "--model", str(root / "maxent"), "--episodes", "1",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "--observer learned" in capsys.readouterr().err.strip().splitlines()[-1]
+    with pytest.raises(SystemExit) as stopped:
+        main(["rollout", "tea", "--model", str(root / "maxent"), "--observer", "learned", "--episodes", "1",
+              "--frame-drop", "1.5", "--out", str(tmp_path / "o")])
+    assert stopped.value.code == 2 and "--frame-drop" in capsys.readouterr().err
+
+
+def test_the_bc_baseline_reads_the_same_features_and_state(trained, tmp_path):
+    import shutil
+
+    from learning.policies.configuration_bc import BcConfig
+
+    _, root = trained
+    # The features' training fitted both policies (features/policies.json, bc.pt); a model folder
+    # whose config.json names bc runs the baseline on them.
+    shutil.copytree(root / "maxent", tmp_path / "bc")
+    BcConfig(top_features=6).save(tmp_path / "bc" / "config.json")
+    policy = make_policy(tmp_path / "bc")
+    assert isinstance(policy, BcFeaturePolicy)
+    maxent = make_policy(root / "maxent")
+    assert policy.features == maxent.features
+    frames = np.zeros((3, 32, 32, 3), np.uint8)
+    for p in (policy, maxent):
+        p.see(CameraFrames(np.array([0.0, 0.1, 0.2]), frames))
+        assert p.decide(0.3) in p.labels
+        assert p.decide(0.4) is None  # nothing new seen: no new decision
+        assert p.snapshot(0.4).images["clip"].shape == (32, 32 * 8, 3)
+
+
+@pytest.mark.slow
+def test_train_tea_features_policy_bc(tiny_tea, tmp_path):
+    TINY.save(tmp_path / "itr.json")
+    assert main(["train", "tea", "--features", "--policy", "bc", "--features-config", str(tmp_path / "itr.json"),
+                 "--data", str(tiny_tea), "--out", str(tmp_path / "bc")]) == 0
+    assert isinstance(make_policy(tmp_path / "bc"), BcFeaturePolicy)
+
+
+def _window(start: int, count: int) -> PerceptionWindow:
+    times = np.arange(start, start + count) / 10.0
+    frames = np.stack([np.full((4, 4, 3), k, np.uint8) for k in range(start, start + count)])
+    return PerceptionWindow(times[0], times[-1] + 0.1, times, frames)
+
+
+def test_frame_drop_draws_once_per_frame_and_holds_the_last_frame_for_window_observers():
+    windows = [_window(0, 20), _window(7, 20), _window(14, 20)]  # overlapping, as the greeting's
+    first = FrameDrop(0.5, np.random.default_rng(3))
+    held = [first.held(w) for w in windows]
+    again = FrameDrop(0.5, np.random.default_rng(3))
+    dropped = [again.frames(w) for w in windows]
+    # One draw per filmed frame: a frame lost in one window is lost in every window holding it.
+    assert first.filmed == again.filmed == 34 and first.lost == again.lost and 0 < first.lost < 34
+    for window, h, d in zip(windows, held, dropped):
+        kept_values = set(d.frames[:, 0, 0, 0].tolist())
+        assert kept_values == {int(v) for v, m in zip(window.frames[:, 0, 0, 0], again.kept(window.frame_times)) if m}
+        # A visual policy gets the frames that arrived, with their times; nothing in place of the rest.
+        assert np.array_equal(d.times * 10, d.frames[:, 0, 0, 0])
+        # A window observer gets a full-length window: a lost frame shows the last one that arrived.
+        assert len(h.frames) == len(window.frames) and np.array_equal(h.frame_times, window.frame_times)
+        values = h.frames[:, 0, 0, 0].tolist()
+        arrived = sorted(set(np.concatenate([x.frames[:, 0, 0, 0] for x in dropped]).tolist()))
+        for k, value in enumerate(values):
+            original = int(window.frames[k, 0, 0, 0])
+            earlier = [a for a in arrived if a < original]
+            expected = original if original in kept_values else (earlier[-1] if earlier else 0)
+            assert value == expected, (k, original)
+    assert np.array_equal(camera_frames(windows[0]).frames, windows[0].frames)
+    with pytest.raises(ValueError):
+        FrameDrop(1.5, np.random.default_rng(0))
