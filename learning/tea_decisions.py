@@ -12,6 +12,11 @@ top-N features of a ranking, each feature's value over its threshold:
   (``--order varied``): after add_water, any of teabag, sugar and milk may follow, and only what
   has been done tells which are left. A feature that fired in any earlier sub-task stays high in
   the history, which carries that.
+- *seen* (ours): for each sub-task, the most the backbone's mean probability of it over one clip
+  has reached in any clip so far: what the video has shown being done. Added because the two
+  feature halves did not tell that stir was still to do: after sugar, milk and teabag the
+  max-entropy policy turned the oven off without stirring in 16 of 100 closed-loop rollouts
+  (seed 9001, the only failure there, before this part was added).
 
 **Frame loss** (the paper's Table I): a fraction F of each segment's frames is removed before its
 clip is sampled, half from its start and half from its end (the paper: 20% of 64 frames is 12).
@@ -45,14 +50,17 @@ class Decisions:
     history: np.ndarray  # (n, B)
     actions: np.ndarray  # (n,) index into the labels
     episodes: np.ndarray  # (n,) the episode's index
+    seen: np.ndarray | None = None  # (n, labels); None: a state of the two feature halves only
 
     def states(self, features: Sequence[int]) -> np.ndarray:
         features = list(features)
-        return np.concatenate([self.recent[:, features], self.history[:, features]], axis=1)
+        parts = [self.recent[:, features], self.history[:, features]]
+        return np.concatenate(parts + ([self.seen] if self.seen is not None else []), axis=1)
 
     def of(self, episodes: Sequence[int]) -> "Decisions":
         keep = np.isin(self.episodes, np.asarray(list(episodes)))
-        return Decisions(self.recent[keep], self.history[keep], self.actions[keep], self.episodes[keep])
+        return Decisions(self.recent[keep], self.history[keep], self.actions[keep], self.episodes[keep],
+                         None if self.seen is None else self.seen[keep])
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -73,21 +81,23 @@ def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float =
     config = model.config
     frames = read_frames(episode, config.image_size) if frames is None else frames
     segments = sorted((s for s in episode.segments if s.label in model.labels), key=lambda s: s.start_frame)
-    recent, actions = [], []
+    recent, shown, actions = [], [], []
     for j, segment in enumerate(segments):
         if j == 0:
             start, end = 0, max(1, min(segment.start_frame, len(frames)))
         else:
             previous = segments[j - 1]
             start, end = trimmed(previous.start_frame, min(previous.end_frame, len(frames)), frame_loss)
-        clip = frames[clip_indices(start, end, config.clip_frames)]
-        reduced = model.reduced_map(clip, frames[0])
-        recent.append(reduced.max(axis=0) / np.maximum(model.thresholds, 1e-6))
+        features, probabilities = model.clip_state(frames[clip_indices(start, end, config.clip_frames)], frames[0])
+        recent.append(features)
+        shown.append(probabilities)
         actions.append(model.labels.index(segment.label))
     recent_array = np.array(recent).reshape(len(recent), config.bottleneck)
+    shown_array = np.array(shown).reshape(len(shown), len(model.labels))
     history = np.maximum.accumulate(recent_array, axis=0) if len(recent) else recent_array
+    seen = np.maximum.accumulate(shown_array, axis=0) if len(shown) else shown_array
     return Decisions(recent_array, history, np.array(actions, dtype=np.int64),
-                     np.full(len(actions), episode.index, dtype=np.int64))
+                     np.full(len(actions), episode.index, dtype=np.int64), seen)
 
 
 def all_decisions(model: FeatureModel, episodes: Sequence[Episode], frame_loss: float = 0.0,
@@ -98,7 +108,7 @@ def all_decisions(model: FeatureModel, episodes: Sequence[Episode], frame_loss: 
              for e in tqdm(episodes, desc=f"decisions (frame loss {frame_loss:.0%})", unit="episode",
                            disable=not progress)]
     return Decisions(*(np.concatenate([getattr(p, name) for p in parts])
-                       for name in ("recent", "history", "actions", "episodes")))
+                       for name in ("recent", "history", "actions", "episodes", "seen")))
 
 
 def fit_policy(kind: str, decisions: Decisions, features: Sequence[int], n_actions: int, l2: float = 1e-2,
@@ -200,6 +210,8 @@ def accuracy(policy: MaxEntPolicy | BcPolicy, decisions: Decisions, features: Se
 # --------------------------------------------------------------------- the fitted policies on disk
 
 POLICIES_FILE = "policies.json"
+# The state's parts, in order: recent and history over the top features, seen over the sub-tasks.
+STATE = ["recent", "history", "seen"]
 
 
 def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], folder: Path, top: int = 30,
@@ -221,6 +233,7 @@ def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], fold
     torch.save(bc.network.state_dict(), tmp)
     os.replace(tmp, folder / "bc.pt")
     record = {"features": [int(f) for f in features], "ranking": ranking, "l2": l2, "seed": seed,
+              "state": STATE,
               "training_decisions": len(decisions),
               "maxent": {"weights": maxent.weights.tolist(), "bias": maxent.bias.tolist()},
               "bc": {"hidden": BC_HIDDEN, "weights": "bc.pt"},
@@ -245,7 +258,10 @@ def load_policies(folder: Path, labels: Sequence[str]) -> tuple[list[int], MaxEn
         bias = np.array(record["maxent"]["bias"], dtype=np.float64)
     except (KeyError, TypeError, ValueError) as error:
         raise ModelError(f"{path}: malformed ({error})") from None
-    dims = 2 * len(features)
+    if record.get("state") != STATE:
+        raise ModelError(f"{path}: fitted on another state ({record.get('state', ['recent', 'history'])}); "
+                         f"retrain with `tlfd train tea --features`")
+    dims = 2 * len(features) + len(labels)
     if weights.shape != (len(labels), dims) or bias.shape != (len(labels),):
         raise ModelError(f"{path}: the max-entropy lambdas must be {len(labels)} x {dims}")
     network = _bc_network(dims, len(labels))
@@ -306,6 +322,11 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     before = demonstrated_precedence([e for e in episodes if e.index in train_ids], model.labels)
     allowed = allowed_choices(decisions, before)
     rows = np.arange(len(decisions))
+    if (Path(model_dir) / "gti.pt").is_file():  # a GTI-like baseline's model: its choices on the same decisions
+        from learning.policies.modeling_gti import GtiPolicy, gti_choices
+
+        gti = GtiPolicy.from_pretrained(Path(model_dir))
+        chosen["gti"] = gti_choices(gti.model, [by_index[i] for i in test_ids], frame_loss)
     return {
         "frame_loss": frame_loss, "test_demonstrators": model.record["split"]["test"],
         "test_episodes": test_ids, "decisions": len(decisions), "features": features,

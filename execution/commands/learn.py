@@ -170,5 +170,7 @@ def _evaluate_features(args: argparse.Namespace) -> int:
               f"max-entropy {100 * acc['maxent']:.1f}%, BC {100 * acc['bc']:.1f}% (chance {100 * metrics['chance']:.1f}%); "
               f"choices the demonstrated order allows: max-entropy {100 * metrics['allowed']['maxent']:.1f}%, "
               f"BC {100 * metrics['allowed']['bc']:.1f}%")
+        if "gti" in acc:
+            print(f"GTI-like baseline: {100 * acc['gti']:.1f}% (allowed {100 * metrics['allowed']['gti']:.1f}%)")
         print(f"metrics: {out / 'metrics.json'}")
     return 0

@@ -485,6 +485,16 @@ class FeatureModel:
                                 self.config)
         return rows
 
+    def clip_state(self, frames: np.ndarray, first_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Of a clip of frames: each feature's maximum over the clip divided by its threshold ``(B,)``,
+        and the backbone's mean sub-task probabilities over the clip ``(labels,)`` (what the clip shows
+        being done)."""
+        rows, logits = frame_outputs(self.backbone, frames, np.repeat(first_frame[None], len(frames), axis=0),
+                                     self.config)
+        logits = logits - logits.max(axis=1, keepdims=True)
+        probabilities = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+        return rows.max(axis=0) / np.maximum(self.thresholds, 1e-6), probabilities.mean(axis=0)
+
     def graph(self, reduced: np.ndarray) -> ItrGraph:
         config = self.config
         return graph_of(extract_events(reduced, self.thresholds, config.closing, config.opening))

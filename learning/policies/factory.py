@@ -21,8 +21,9 @@ POLICY_CLASSES: dict[str, str] = {
     "drqn": "learning.policies.modeling_drqn:DrqnPolicy",
     "maxent": "learning.policies.modeling_maxent:MaxEntFeaturePolicy",
     "bc": "learning.policies.modeling_bc:BcFeaturePolicy",
+    "gti": "learning.policies.modeling_gti:GtiPolicy",
 }
-FEATURE_POLICIES = ("maxent", "bc")  # tea policies over the video features (they need --features)
+FEATURE_POLICIES = ("maxent", "bc", "gti")  # tea policies over the video features (they need --features)
 DEFAULT_POLICY = "itbn"
 
 

@@ -14,7 +14,9 @@ frames alone:
   by its threshold. The frames since the last decision are those of the sub-task it chose, as a
   demonstration's segment is.
 - *history*: the element-wise maximum of every recent half so far (what has been done, for
-  varied orders).
+  varied orders);
+- *seen*: for each sub-task, the most the backbone's mean probability of it over a decision's
+  clip has reached so far (what the video has shown being done).
 - The background of the backbone's input is the first frame the policy saw.
 
 The policy picks the most probable sub-task (the policy's mode; ties: the first label). A frame
@@ -122,6 +124,7 @@ class FeaturePolicy(VisualPolicy):
         self._seen_until = -np.inf
         self._background: np.ndarray | None = None
         self._history: np.ndarray | None = None
+        self._seen: np.ndarray | None = None
         self._last_action: str | None = None
         self._last: dict[str, Any] | None = None  # the last decision's state, for snapshots
 
@@ -140,13 +143,13 @@ class FeaturePolicy(VisualPolicy):
             self._pending.append(frame)
             self._seen_until = float(t)
 
-    def state(self, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(state, recent, history) after a clip of frames, the history not yet updated."""
+    def state(self, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(state, recent, history, seen) after a clip of frames; the policy's memory is not yet updated."""
         with _OneThread():
-            reduced = self.model.reduced_map(clip, self._background)
-        recent = reduced.max(axis=0) / np.maximum(self.model.thresholds, 1e-6)
+            recent, shown = self.model.clip_state(clip, self._background)
         history = recent if self._history is None else np.maximum(self._history, recent)
-        return np.concatenate([recent[self.features], history[self.features]]), recent, history
+        seen = shown if self._seen is None else np.maximum(self._seen, shown)
+        return np.concatenate([recent[self.features], history[self.features], seen]), recent, history, seen
 
     def _decide(self, t: float) -> str | None:
         if not self._pending:
@@ -156,7 +159,7 @@ class FeaturePolicy(VisualPolicy):
         began = time.perf_counter()
         pending = np.stack(self._pending)
         clip = pending[clip_indices(0, len(pending), self.model.config.clip_frames)]
-        state, recent, history = self.state(clip)
+        state, recent, history, seen = self.state(clip)
         probabilities = self.scorer.probabilities(state[None])[0]
         choice = int(np.argmax(probabilities))
         self.latencies_s.append(time.perf_counter() - began)
@@ -164,7 +167,8 @@ class FeaturePolicy(VisualPolicy):
         preview = pending[clip_indices(0, len(pending), PREVIEW_FRAMES)]
         self._last = {"t": t, "probabilities": probabilities, "recent": recent, "history": history,
                       "frames": len(pending), "preview": np.concatenate(list(preview), axis=1)}
-        self._history, self._pending, self._last_action = history, [], label
+        self._last["seen"] = seen
+        self._history, self._seen, self._pending, self._last_action = history, seen, [], label
         self.decisions.append(Decision(t, label, "action", float(probabilities[choice])))
         return label
 
@@ -176,8 +180,10 @@ class FeaturePolicy(VisualPolicy):
         candidates = {label: float(p) for label, p in zip(self.labels, last["probabilities"])}
         shown = self.features[:10]
         rows = "\n".join(f"| {f} | {last['recent'][f]:.2f} | {last['history'][f]:.2f} |" for f in shown)
+        seen = ", ".join(f"{label} {p:.2f}" for label, p in zip(self.labels, last["seen"]))
         text = (f"**last decision at {last['t']:.1f} s**: {self._last_action} "
                 f"(p = {max(candidates.values()):.3f}) from a clip of {last['frames']} frames\n\n"
+                f"seen done (the backbone's most probable over a clip so far): {seen}\n\n"
                 f"{self.type} over the top {len(self.features)} {self.config.ranking} features; the first ten "
                 f"(value / threshold):\n\n| feature | recent | history |\n|---|---|---|\n{rows}")
         return PolicySnapshot(t, candidates, {"frames_since_decision": float(len(self._pending))}, text,

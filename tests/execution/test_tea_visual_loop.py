@@ -168,3 +168,32 @@ def test_frame_drop_draws_once_per_frame_and_holds_the_last_frame_for_window_obs
     assert np.array_equal(camera_frames(windows[0]).frames, windows[0].frames)
     with pytest.raises(ValueError):
         FrameDrop(1.5, np.random.default_rng(0))
+
+
+def test_the_gti_baseline_trains_saves_and_chooses_from_the_current_frame(trained, tmp_path):
+    from learning.dataset import load_dataset
+    from learning.policies.configuration_gti import GtiConfig
+    from learning.policies.modeling_gti import GtiPolicy
+    from learning.policies.pretrained import TrainingData
+
+    data, root = trained
+    dataset = load_dataset(data, "tea")
+    split = json.loads((root / "maxent" / "features" / "features.json").read_text())["split"]
+    config = GtiConfig(image_size=32, embedding=8, latent=2, encoder_epochs=1, frames_per_segment=4,
+                       cvae_epochs=20, threads=1)
+    out = tmp_path / "gti"
+    out.mkdir()
+    GtiPolicy.train(TrainingData(dataset, tuple(dataset.episodes), {"features": {"split": split}}), out, config)
+    policy = make_policy(out)
+    assert isinstance(policy, GtiPolicy) and policy.record["terminal"] == ["add_water"]
+    # The goal bank: one end-of-segment embedding per training segment (two sub-tasks of two demonstrations).
+    assert len(policy.record["goal_labels"]) == 2 * len(split["train_episodes"])
+    assert policy.record["metrics"]["test_decision_accuracy"] is not None
+    policy.see(CameraFrames(np.array([0.0]), np.zeros((1, 32, 32, 3), np.uint8)))
+    assert policy.decide(0.1) in ("turn_on_oven", "add_water")
+    assert policy.decide(0.2) is None  # no new frame: no new decision
+    # The same seed gives the same weights.
+    again = tmp_path / "again"
+    again.mkdir()
+    GtiPolicy.train(TrainingData(dataset, tuple(dataset.episodes), {"features": {"split": split}}), again, config)
+    assert json.loads((again / "model.json").read_text())["goal_bank"] == policy.record["goal_bank"]
