@@ -66,7 +66,7 @@ def test_the_policy_sees_camera_frames_only_and_chooses_while_the_robot_is_idle(
 
     policy.see, policy.decide = recording_see, recording_decide
     seed = rollout_seeds(5, 1)[0]
-    record = run_tea_episode(policy, 0, seed, ObserverSpec("learned"), width=32, height=32, max_duration_s=30.0)
+    record = run_tea_episode(policy, 0, seed, ObserverSpec("learned"), width=32, height=32, max_duration_s=16.0)
     # Its inputs: CameraFrames (times and pixels, nothing else) and the time of each question.
     assert seen and all(type(f) is CameraFrames for f in seen)
     assert not hasattr(seen[0], "__dict__") and set(CameraFrames.__slots__) == {"times", "frames"}
@@ -74,13 +74,15 @@ def test_the_policy_sees_camera_frames_only_and_chooses_while_the_robot_is_idle(
     # Every filmed frame reached it once (windows of 10 frames every 10), and it chose sub-tasks.
     times = np.concatenate([f.times for f in seen])
     assert len(times) == len(np.unique(times)) == record["windows"] * 10
-    assert record["decisions"] and record["decisions"][0]["action"] in ("turn_on_oven", "add_water")
+    # A skill takes about 13 s: one decision at the first second, the next once it has ended.
+    assert len(record["decisions"]) >= 2 and record["decisions"][0]["t"] == pytest.approx(1.0)
+    assert all(d["action"] in ("turn_on_oven", "add_water") for d in record["decisions"])
     assert record["actions"]  # the chosen skills ran in the simulator
     # It was asked only while no skill was running: never between a skill's start and its end.
     for label, start, end in record["action_times_s"]:
         assert not any(start < t < end - 1e-6 for t in asked), (label, start, end)
     # The two sub-tasks it learned never finish tea: the episode ends at the time limit, judged by the task state.
-    assert not record["success"] and record["duration_s"] == pytest.approx(30.0, abs=0.01)
+    assert not record["success"] and record["duration_s"] == pytest.approx(16.0, abs=0.01)
     # The executor-report and window inputs of other policies are refused by the interface.
     with pytest.raises(TypeError):
         policy.action_finished(1.0)
