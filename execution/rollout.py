@@ -132,8 +132,10 @@ class RolloutJob:
         if self.video_dir is not None:
             hooks.append(VideoHook(Path(self.video_dir) / f"episode_{index:06d}.mp4", self.width, self.height))
         try:
+            # A task's own time limit unless --time-limit was given (a task may not take one).
+            limit = {} if self.time_limit_s is None else {"time_limit_s": self.time_limit_s}
             record = runtime.run_episode(policy, index, seed_seq, self.observer, self.width, self.height,
-                                         self.preset, self.render, hooks, self.time_limit_s)
+                                         self.preset, self.render, hooks, **limit)
         finally:
             if recorder is not None:
                 recorder.close()
@@ -204,6 +206,11 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         raise UserError(f"--frame-drop must be in [0, 1], got {frame_drop}")
     if time_limit_s is not None and not 0 < time_limit_s < float("inf"):
         raise UserError(f"--time-limit must be a positive number of seconds, got {time_limit_s}")
+    if time_limit_s is not None:
+        import inspect
+
+        if "time_limit_s" not in inspect.signature(runtime.run_episode).parameters:
+            raise UserError(f"--time-limit: the {task} task sets its own time limit")
     policy = make_policy(model_dir, action_end="reported")
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")

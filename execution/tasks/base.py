@@ -57,7 +57,9 @@ class TaskRuntime(ABC):
     def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
-        """One rollout under ``policy`` (``time_limit_s``: the task's own limit when None); returns its ``per_episode`` record (see :func:`execution.runtime.episode_record`)."""
+        """One rollout under ``policy``; ``time_limit_s`` replaces the task's own time limit (a task
+        that keeps its own may leave the parameter out: ``--time-limit`` is then refused). Returns its
+        ``per_episode`` record (see :func:`execution.runtime.episode_record`)."""
 
     def recorder(self, path: Path, recording_id: str, index: int) -> EpisodeHook:
         """The hook that logs one rollout episode to a rerun part file."""

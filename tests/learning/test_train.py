@@ -43,5 +43,5 @@ def test_an_unknown_policy_type_in_config_json_is_refused_naming_the_file(tmp_pa
     model = train_model("tea", write_tea_dataset(tmp_path / "tea", episodes=4), tmp_path / "model")
     config = json.loads((model / "config.json").read_text())
     (model / "config.json").write_text(json.dumps({**config, "type": "telepathy"}))
-    with pytest.raises(UserError, match=r"config.json: field 'type' must be one of bc, drqn, itbn, maxent"):
+    with pytest.raises(UserError, match=r"config.json: field 'type' must be one of bc, drqn, gti, itbn, maxent"):
         make_policy(model)
