@@ -16,7 +16,8 @@ top-N features of a ranking, each feature's value over its threshold:
   has reached in any clip so far: what the video has shown being done. Added because the two
   feature halves did not tell that stir was still to do: after sugar, milk and teabag the
   max-entropy policy turned the oven off without stirring in 16 of 100 closed-loop rollouts
-  (seed 9001, the only failure there, before this part was added).
+  (seed 9001, the only failure there, before this part was added). With it, on a fresh seed
+  (9002), 9 of 100: fewer, not none.
 
 **Frame loss** (the paper's Table I): a fraction F of each segment's frames is removed before its
 clip is sampled, half from its start and half from its end (the paper: 20% of 64 frames is 12).
