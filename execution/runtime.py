@@ -21,8 +21,8 @@ of a fixed length, gets the last frame that arrived in its place (a video pipeli
 
 from __future__ import annotations
 
-from collections import deque
 import dataclasses
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
