@@ -199,3 +199,29 @@ def test_the_gti_baseline_trains_saves_and_chooses_from_the_current_frame(traine
     again.mkdir()
     GtiPolicy.train(TrainingData(dataset, tuple(dataset.episodes), {"features": {"split": split}}), again, config)
     assert json.loads((again / "model.json").read_text())["goal_bank"] == policy.record["goal_bank"]
+
+
+@pytest.mark.parametrize("stop_on_failure", [True, False])
+def test_a_failed_skill_ends_only_a_blind_policys_episode(stop_on_failure):
+    """The ITBN (told only that its action ended) stops at a failed skill; a seeing policy's episode
+    goes on, to choose again. The failure is forced on a real skill: failures are rare here."""
+    import dataclasses
+
+    from execution.tasks.tea import TeaSession
+
+    session = TeaSession(np.random.default_rng(1), np.random.default_rng(2), 10, 10, render=False,
+                         max_duration_s=30.0, stop_on_failure=stop_on_failure)
+    real = session.world.skill_result
+    session.world.skill_result = lambda: dataclasses.replace(real(), success=False, reason="forced")
+    session.start_action("turn_on_oven")
+    while session.robot_busy:
+        session.next_window()
+    assert session.failed_skill is not None and session.failed_skill.reason == "forced"
+    assert session.done is stop_on_failure and session.ended_at is None
+    if stop_on_failure:
+        assert session.outcome() == "turn_on_oven failed: forced"
+    else:  # the world goes on: another skill can start, and the task state alone judges the end
+        session.start_action("add_water")
+        assert session.robot_busy and not session.done
+        assert session.outcome().startswith("effects not reached")
+    session.close()
