@@ -38,10 +38,9 @@ from formats.atomic import write_json_atomic
 from formats.dataset import Episode
 from formats.errors import ModelError, UserError
 from formats.jsonfile import read_json_object
-from learning.perception.labels import WindowSpec
 from learning.policies.configuration_gti import GtiConfig
-from learning.policies.modeling_maxent import terminal_subtasks
-from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData, VisualPolicy
+from learning.policies.modeling_maxent import TeaVisualPolicy, terminal_subtasks
+from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData
 
 FORMAT = "tlfd-gti"
 VERSION = 1
@@ -278,7 +277,7 @@ def evaluate_gti(model: GtiModel, episodes: Sequence[Episode], frame_loss: float
     return int((chosen == np.array(truth, np.int64)).sum()), len(truth)
 
 
-class GtiPolicy(VisualPolicy):
+class GtiPolicy(TeaVisualPolicy):
     """The GTI-like planner in the loop: the latest frame in, the nearest goal's sub-task out."""
 
     type = "gti"
@@ -289,29 +288,6 @@ class GtiPolicy(VisualPolicy):
         self.labels = model.labels
         self.latencies_s: list[float] = []
         self.reset()
-
-    @property
-    def task(self) -> str:
-        return "tea"
-
-    @property
-    def windows(self) -> WindowSpec:
-        return self.config.windows
-
-    @property
-    def fps(self) -> float:
-        return self.config.fps
-
-    @property
-    def training(self) -> dict[str, Any]:
-        return self.record["training"]
-
-    def demonstrated_repeats(self, label: str) -> int:
-        return 1 if label in self.labels else 0
-
-    @property
-    def finished(self) -> bool:
-        return self._last_action in self.record["terminal"]
 
     def reset(self) -> None:
         self.decisions: list[Decision] = []

@@ -78,21 +78,14 @@ def terminal_subtasks(episodes) -> list[str]:
     return sorted(ends)
 
 
-class FeaturePolicy(VisualPolicy):
-    """A policy over the tea's video features (see the module docstring); subclasses choose the scorer."""
+class TeaVisualPolicy(VisualPolicy):
+    """What the tea's visual policies share: a ``config`` (windows, fps), a ``record`` (``training``,
+    ``terminal``), ``labels``, and the last sub-task chosen."""
 
-    type: ClassVar[str] = "maxent"
-    config_class: ClassVar[type[FeaturePolicyConfig]] = MaxEntConfig
-    scorer_name: ClassVar[str] = "maxent"  # which of policies.json's fits it uses
-
-    def __init__(self, config: FeaturePolicyConfig, record: dict[str, Any], features_model, features: list[int],
-                 scorer) -> None:
-        super().__init__("observed")
-        self.config, self.record = config, record
-        self.model, self.features, self.scorer = features_model, features, scorer
-        self.labels = tuple(features_model.labels)
-        self.latencies_s: list[float] = []
-        self.reset()
+    config: Any
+    record: dict[str, Any]
+    labels: tuple[str, ...]
+    _last_action: str | None
 
     # -- the Policy contract -------------------------------------------------------------------
     @property
@@ -117,6 +110,24 @@ class FeaturePolicy(VisualPolicy):
     @property
     def finished(self) -> bool:
         return self._last_action in self.record["terminal"]
+
+
+
+class FeaturePolicy(TeaVisualPolicy):
+    """A policy over the tea's video features (see the module docstring); subclasses choose the scorer."""
+
+    type: ClassVar[str] = "maxent"
+    config_class: ClassVar[type[FeaturePolicyConfig]] = MaxEntConfig
+    scorer_name: ClassVar[str] = "maxent"  # which of policies.json's fits it uses
+
+    def __init__(self, config: FeaturePolicyConfig, record: dict[str, Any], features_model, features: list[int],
+                 scorer) -> None:
+        super().__init__("observed")
+        self.config, self.record = config, record
+        self.model, self.features, self.scorer = features_model, features, scorer
+        self.labels = tuple(features_model.labels)
+        self.latencies_s: list[float] = []
+        self.reset()
 
     def reset(self) -> None:
         self.decisions: list[Decision] = []
