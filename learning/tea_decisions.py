@@ -12,12 +12,13 @@ top-N features of a ranking, each feature's value over its threshold:
   (``--order varied``): after add_water, any of teabag, sugar and milk may follow, and only what
   has been done tells which are left. A feature that fired in any earlier sub-task stays high in
   the history, which carries that.
-- *seen* (ours): for each sub-task, the most the backbone's mean probability of it over one clip
-  has reached in any clip so far: what the video has shown being done. Added because the two
-  feature halves did not tell that stir was still to do: after sugar, milk and teabag the
-  max-entropy policy turned the oven off without stirring in 16 of 100 closed-loop rollouts
-  (seed 9001, the only failure there, before this part was added). With it, on a fresh seed
-  (9002), 9 of 100: fewer, not none.
+- *seen* (ours): for each sub-task, the most the R-GCN's probability of it has reached over the
+  clips so far (each decision's clip after the first, classified from its ITR graph): what the video
+  has shown being done. Added because the two feature halves did not tell that stir was still to do:
+  after sugar, milk and teabag the max-entropy policy turned the oven off without stirring in 16 of
+  100 closed-loop rollouts (seed 9001). A first version read the backbone's mean frame probabilities
+  instead, and still skipped stir in 9 of 100 (seed 9002): a held-out add_sugar clip (the spoon over
+  the cup) gave stir 0.3 to 0.5 there, where the R-GCN gives add_sugar at least 0.99.
 
 **Frame loss** (the paper's Table I): a fraction F of each segment's frames is removed before its
 clip is sampled, half from its start and half from its end (the paper: 20% of 64 frames is 12).
@@ -91,7 +92,8 @@ def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float =
             start, end = trimmed(previous.start_frame, min(previous.end_frame, len(frames)), frame_loss)
         features, probabilities = model.clip_state(frames[clip_indices(start, end, config.clip_frames)], frames[0])
         recent.append(features)
-        shown.append(probabilities)
+        # The first decision's clip is the table before anything was done: it shows no sub-task.
+        shown.append(probabilities if j else np.zeros_like(probabilities))
         actions.append(model.labels.index(segment.label))
     recent_array = np.array(recent).reshape(len(recent), config.bottleneck)
     shown_array = np.array(shown).reshape(len(shown), len(model.labels))
@@ -211,8 +213,9 @@ def accuracy(policy: MaxEntPolicy | BcPolicy, decisions: Decisions, features: Se
 # --------------------------------------------------------------------- the fitted policies on disk
 
 POLICIES_FILE = "policies.json"
-# The state's parts, in order: recent and history over the top features, seen over the sub-tasks.
-STATE = ["recent", "history", "seen"]
+# The state's parts, in order: recent and history over the top features, seen over the sub-tasks
+# (from the R-GCN; "seen" alone marks a file whose seen came from the backbone, refused).
+STATE = ["recent", "history", "seen:rgcn"]
 
 
 def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], folder: Path, top: int = 30,

@@ -487,13 +487,23 @@ class FeatureModel:
 
     def clip_state(self, frames: np.ndarray, first_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Of a clip of frames: each feature's maximum over the clip divided by its threshold ``(B,)``,
-        and the backbone's mean sub-task probabilities over the clip ``(labels,)`` (what the clip shows
-        being done)."""
-        rows, logits = frame_outputs(self.backbone, frames, np.repeat(first_frame[None], len(frames), axis=0),
-                                     self.config)
-        logits = logits - logits.max(axis=1, keepdims=True)
-        probabilities = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
-        return rows.max(axis=0) / np.maximum(self.thresholds, 1e-6), probabilities.mean(axis=0)
+        and the R-GCN's sub-task probabilities of the clip's ITR graph ``(labels,)``: what the clip
+        shows being done (zeros when no feature fired, a graph without nodes).
+
+        The R-GCN, not the backbone's frame-by-frame head, says what a clip shows: a frame of add_sugar
+        (the spoon over the cup) looks like one of stir, and the backbone's mean over a held-out
+        add_sugar clip gave stir 0.3 to 0.5; the graph of the whole clip, its events and their
+        intervals' relations, told the two apart on every held-out clip (``features.json``:
+        ``clip_accuracy``)."""
+        rows, _ = frame_outputs(self.backbone, frames, np.repeat(first_frame[None], len(frames), axis=0),
+                                self.config)
+        graph = self.graph(rows)
+        shown = np.zeros(len(self.labels))
+        if len(graph.events):
+            logits = self.classify_graphs([graph])[0]
+            shown = np.exp(logits - logits.max())
+            shown /= shown.sum()
+        return rows.max(axis=0) / np.maximum(self.thresholds, 1e-6), shown
 
     def graph(self, reduced: np.ndarray) -> ItrGraph:
         config = self.config

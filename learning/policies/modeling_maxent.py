@@ -15,8 +15,8 @@ frames alone:
   demonstration's segment is.
 - *history*: the element-wise maximum of every recent half so far (what has been done, for
   varied orders);
-- *seen*: for each sub-task, the most the backbone's mean probability of it over a decision's
-  clip has reached so far (what the video has shown being done).
+- *seen*: for each sub-task, the most the R-GCN's probability of it (over the ITR graph of a
+  decision's clip, every clip but the first) has reached so far: what the video has shown being done.
 - The background of the backbone's input is the first frame the policy saw.
 
 The policy picks the most probable sub-task (the policy's mode; ties: the first label). A frame
@@ -158,6 +158,8 @@ class FeaturePolicy(TeaVisualPolicy):
         """(state, recent, history, seen) after a clip of frames; the policy's memory is not yet updated."""
         with _OneThread():
             recent, shown = self.model.clip_state(clip, self._background)
+        if not self.decisions:  # the first clip is the table before anything was done: it shows no sub-task
+            shown = np.zeros_like(shown)
         history = recent if self._history is None else np.maximum(self._history, recent)
         seen = shown if self._seen is None else np.maximum(self._seen, shown)
         return np.concatenate([recent[self.features], history[self.features], seen]), recent, history, seen
@@ -194,7 +196,7 @@ class FeaturePolicy(TeaVisualPolicy):
         seen = ", ".join(f"{label} {p:.2f}" for label, p in zip(self.labels, last["seen"]))
         text = (f"**last decision at {last['t']:.1f} s**: {self._last_action} "
                 f"(p = {max(candidates.values()):.3f}) from a clip of {last['frames']} frames\n\n"
-                f"seen done (the backbone's most probable over a clip so far): {seen}\n\n"
+                f"seen done (the R-GCN's most probable over a clip so far): {seen}\n\n"
                 f"{self.type} over the top {len(self.features)} {self.config.ranking} features; the first ten "
                 f"(value / threshold):\n\n| feature | recent | history |\n|---|---|---|\n{rows}")
         return PolicySnapshot(t, candidates, {"frames_since_decision": float(len(self._pending))}, text,

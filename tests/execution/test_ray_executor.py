@@ -102,6 +102,8 @@ def _writers(session: int) -> list[int]:
             if not Path(f"/proc/{pid}/cmdline").read_bytes().startswith(tuple(a.encode() for a in RAY_AGENTS))]
 
 
+# slow (about 30 s): the local pool's kill test runs in CI; this one is Ray's.
+@pytest.mark.slow
 def test_a_killed_ray_driver_leaves_whole_episodes_and_a_rerun_completes_them(ray_session, reference, tmp_path):
     out = tmp_path / "out"
     run = subprocess.Popen([sys.executable, "-m", "execution.cli", *_generate_argv(out), "--workers=2"],

@@ -42,6 +42,9 @@ def test_a_second_rollout_into_a_locked_folder_is_refused_in_one_line(model_dir,
     assert not (tmp_path / "eval_info.json").exists()
 
 
+# slow (about a minute): the generation kill test (tests/sim/test_interruption.py) checks the same
+# pool shutdown, and the greeting rollout tests check that a rerun completes an interrupted run.
+@pytest.mark.slow
 def test_a_killed_two_worker_rollout_leaves_no_process_and_a_rerun_completes_it(model_dir, tmp_path):
     reference = tmp_path / "reference"
     rollout("greeting", model_dir, EPISODES, reference, seed=SEED, render=False, progress=False)

@@ -131,6 +131,37 @@ def test_the_bc_baseline_reads_the_same_features_and_state(trained, tmp_path):
         assert p.snapshot(0.4).images["clip"].shape == (32, 32 * 8, 3)
 
 
+def test_seen_is_the_r_gcns_reading_of_each_clip_after_the_first_in_training_and_in_the_loop(trained):
+    from formats.dataset import read_dataset
+    from learning.perception.modeling_itr import clip_indices, read_frames
+    from learning.tea_decisions import episode_decisions
+
+    data, root = trained
+    policy = make_policy(root / "maxent")
+    model = policy.model
+    episode = read_dataset(data).episodes[0]
+    frames = read_frames(episode, model.config.image_size)
+    first = sorted(episode.segments, key=lambda s: s.start_frame)[0]
+    decisions = episode_decisions(model, episode, frames=frames)
+    # Training: the first decision's clip is the table before anything was done, which shows no
+    # sub-task; the next decision's seen is the R-GCN's reading of the first segment's clip.
+    segment_clip = frames[clip_indices(first.start_frame, first.end_frame, model.config.clip_frames)]
+    _, shown = model.clip_state(segment_clip, frames[0])
+    assert np.all(decisions.seen[0] == 0)
+    np.testing.assert_allclose(decisions.seen[1], shown)
+    assert shown.sum() == pytest.approx(1.0) or shown.sum() == 0  # a distribution over sub-tasks, or no event
+    # The loop: the same, from the frames the policy was handed.
+    times = np.arange(len(frames)) / 10.0
+    policy.see(CameraFrames(times[:first.start_frame], frames[:first.start_frame]))
+    assert policy.decide(float(times[first.start_frame])) is not None
+    assert np.all(policy._last["seen"] == 0)
+    segment = slice(first.start_frame, first.end_frame)
+    policy.see(CameraFrames(times[segment], frames[segment]))
+    assert policy.decide(float(times[first.end_frame - 1])) is not None
+    # Its clip is sampled from the segment's frames as the training clip was: the same reading.
+    np.testing.assert_allclose(policy._last["seen"], shown, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_train_tea_features_policy_bc(tiny_tea, tmp_path):
     TINY.save(tmp_path / "itr.json")

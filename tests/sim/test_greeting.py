@@ -32,7 +32,8 @@ def check_protocol(labels, segments, modalities, max_prompts):
         assert not responses
 
 
-@pytest.mark.parametrize("max_prompts", [0, 1, 2])
+# 10-20 s a case: CI runs the case with up to two prompts, the others are slow.
+@pytest.mark.parametrize("max_prompts", [pytest.param(0, marks=pytest.mark.slow), pytest.param(1, marks=pytest.mark.slow), 2])
 def test_every_session_follows_the_protocol(max_prompts):
     rng = np.random.default_rng(5)
     person = sample_participants(1, rng)[0]

@@ -57,6 +57,8 @@ def test_segments_are_exact_and_agree_with_the_task_state(serial):
     assert metas[0]["styles"] != metas[1]["styles"] or metas[0]["object_poses"] != metas[1]["object_poses"]
 
 
+# slow (about 30 s): tests/sim/test_interruption.py kills a two-worker run and checks the rerun in CI.
+@pytest.mark.slow
 def test_an_interrupted_run_resumes_into_the_same_dataset_with_two_workers(serial, tmp_path):
     root, _ = serial
     out = tmp_path / "tea"

@@ -132,6 +132,8 @@ def run_episode(order: tuple[str, ...], seed: int) -> None:
         assert start <= timeline[label] <= end
 
 
+# slow (about 40 s): every skill is checked on its own above, and the tea dataset tests run whole episodes.
+@pytest.mark.slow
 def test_full_canonical_episode():
     """About 50 s on 2 loaded cores: kept in CI as the one end-to-end check."""
     run_episode(CANONICAL_ORDER, seed=11)
