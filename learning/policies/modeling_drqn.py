@@ -48,7 +48,6 @@ from learning.drqn_features import (
     ACTIONS, FrameImages, ListeningWindow, admissible, audio_image, depth_image, episode_listening_windows,
     rgb_image,
 )
-from learning.perception.labels import WindowSpec
 from learning.policies.configuration_drqn import DrqnConfig
 from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot, TrainingData
 
@@ -449,14 +448,6 @@ class DrqnPolicy(Policy):
     @property
     def task(self) -> str:
         return self.model.task
-
-    @property
-    def windows(self) -> WindowSpec:
-        return self.config.windows
-
-    @property
-    def fps(self) -> float:
-        return self.config.fps
 
     @property
     def training(self) -> dict[str, Any]:

@@ -48,7 +48,7 @@ from learning.dataset import Episode, episode_events, event_label
 from learning.intervals import inverse, nearest_relation, relation
 from learning.itbn import Itbn, check_itbn_json, relation_node
 from learning.itbn_inference import make_inference
-from learning.perception.labels import HUMAN, NULL, ROBOT, WindowSpec
+from learning.perception.labels import HUMAN, NULL, ROBOT
 from learning.policies.configuration_itbn import ItbnConfig
 from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot, TrainingData
 
@@ -257,14 +257,6 @@ class ItbnPolicy(Policy):
     @property
     def task(self) -> str:
         return self.model.task
-
-    @property
-    def windows(self) -> WindowSpec:
-        return self.config.windows
-
-    @property
-    def fps(self) -> float:
-        return self.config.fps
 
     @property
     def training(self) -> dict[str, Any]:

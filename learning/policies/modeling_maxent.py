@@ -43,7 +43,6 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.errors import ModelError, UserError
 from formats.jsonfile import read_json_object
-from learning.perception.labels import WindowSpec
 from learning.policies.configuration_maxent import FeaturePolicyConfig, MaxEntConfig
 from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData, VisualPolicy
 
@@ -91,14 +90,6 @@ class TeaVisualPolicy(VisualPolicy):
     @property
     def task(self) -> str:
         return "tea"
-
-    @property
-    def windows(self) -> WindowSpec:
-        return self.config.windows
-
-    @property
-    def fps(self) -> float:
-        return self.config.fps
 
     @property
     def training(self) -> dict[str, Any]:

@@ -24,7 +24,7 @@ from formats.atomic import write_json_atomic
 from formats.errors import ModelError
 from formats.jsonfile import read_json_object
 from learning.dataset import Episode, event_name
-from learning.perception.labels import HUMAN, ROBOT, WindowSpec
+from learning.perception.labels import HUMAN, ROBOT
 from learning.policies.configuration_reactive import ReactiveConfig
 from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot, TrainingData
 
@@ -84,14 +84,6 @@ class ReactivePolicy(Policy):
     @property
     def task(self) -> str:
         return self.model["task"]
-
-    @property
-    def windows(self) -> WindowSpec:
-        return self.config.windows
-
-    @property
-    def fps(self) -> float:
-        return self.config.fps
 
     @property
     def training(self) -> dict[str, Any]:

@@ -102,15 +102,17 @@ class Policy(ABC):
     def task(self) -> str:
         """The task it was trained on (the dataset's ``task``)."""
 
-    @property
-    @abstractmethod
-    def windows(self) -> WindowSpec:
-        """How its observation windows are cut from the camera stream."""
+    config: Any  # its configuration (configuration_*.py): every one carries ``windows`` and ``fps``
 
     @property
-    @abstractmethod
+    def windows(self) -> WindowSpec:
+        """How its observation windows are cut from the camera stream (its configuration's)."""
+        return self.config.windows
+
+    @property
     def fps(self) -> float:
-        """The frame rate of the demonstrations it learned from."""
+        """The frame rate of the demonstrations it learned from (its configuration's)."""
+        return self.config.fps
 
     @property
     @abstractmethod
