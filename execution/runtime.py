@@ -223,6 +223,23 @@ def camera_frames(window: PerceptionWindow) -> CameraFrames:
     return CameraFrames(np.asarray(window.frame_times, dtype=np.float64), window.frames)
 
 
+def _loop_start(session: Session, policy: Policy, hooks: Sequence[EpisodeHook]):
+    """What both loops do first: reset the policy, attach the hooks; (yardstick, trace, snapshots)."""
+    policy.reset()
+    min_overlap_s = policy.windows.min_overlap_frames / session.fps
+    yardstick = OracleObserver(min_overlap_s, session.labelled_human_kinds)
+    for hook in hooks:
+        hook.attach(session)
+    return yardstick, LoopTrace(), any(hook.wants_policy_state for hook in hooks)
+
+
+def _start_action(session: Session, policy: Policy, trace: LoopTrace, action: str, t: float) -> None:
+    """Record the policy's decision of ``action`` at ``t`` and start it in the simulator."""
+    posterior = policy.decisions[-1].posterior
+    trace.decisions.append({"t": round(t, 6), "action": action, "posterior": round(posterior, 6)})
+    session.start_action(action)
+
+
 def run_closed_loop(session: Session, policy: Policy, observer: AnyObserver,
                     hooks: Sequence[EpisodeHook] = (), frame_drop: FrameDrop | None = None) -> LoopTrace:
     """Drive ``session`` with ``policy`` until the session is done; the policy is reset first.
@@ -232,14 +249,8 @@ def run_closed_loop(session: Session, policy: Policy, observer: AnyObserver,
     visual policy has no observer, and its windows are not counted as misread."""
     if isinstance(policy, VisualPolicy):
         return _run_visual_loop(session, policy, hooks, frame_drop)
-    policy.reset()
     observer.reset()
-    min_overlap_s = policy.windows.min_overlap_frames / session.fps
-    yardstick = OracleObserver(min_overlap_s, session.labelled_human_kinds)
-    trace = LoopTrace()
-    for hook in hooks:
-        hook.attach(session)
-    snapshots = any(hook.wants_policy_state for hook in hooks)
+    yardstick, trace, snapshots = _loop_start(session, policy, hooks)
     while not session.done:
         window = session.next_window()
         truth = session.truth()
@@ -259,9 +270,7 @@ def run_closed_loop(session: Session, policy: Policy, observer: AnyObserver,
             if scores:
                 hook.observer_scores(window, scores)
         if action is not None:
-            posterior = policy.decisions[-1].posterior
-            trace.decisions.append({"t": round(window.end_s, 6), "action": action, "posterior": round(posterior, 6)})
-            session.start_action(action)
+            _start_action(session, policy, trace, action, window.end_s)
     for hook in hooks:
         hook.finish(session)
     return trace
@@ -271,13 +280,7 @@ def _run_visual_loop(session: Session, policy: VisualPolicy, hooks: Sequence[Epi
                      frame_drop: FrameDrop | None) -> LoopTrace:
     """The loop of a visual policy: every window's frames to :meth:`VisualPolicy.see`, and
     :meth:`VisualPolicy.decide` while the robot is idle; the executor's reports go to no one."""
-    policy.reset()
-    min_overlap_s = policy.windows.min_overlap_frames / session.fps
-    yardstick = OracleObserver(min_overlap_s, session.labelled_human_kinds)
-    trace = LoopTrace()
-    for hook in hooks:
-        hook.attach(session)
-    snapshots = any(hook.wants_policy_state for hook in hooks)
+    yardstick, trace, snapshots = _loop_start(session, policy, hooks)
     while not session.done:
         window = session.next_window()
         session.pop_ended_actions()  # the robot's own bookkeeping: a visual policy is not told
@@ -294,9 +297,7 @@ def _run_visual_loop(session: Session, policy: VisualPolicy, hooks: Sequence[Epi
         for hook in hooks:
             hook.window(window, "", true_class, before, policy.decisions[taken:])
         if action is not None:
-            posterior = policy.decisions[-1].posterior
-            trace.decisions.append({"t": round(window.end_s, 6), "action": action, "posterior": round(posterior, 6)})
-            session.start_action(action)
+            _start_action(session, policy, trace, action, window.end_s)
     for hook in hooks:
         hook.finish(session)
     return trace
