@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "execution.commands.demo",
     "execution.commands.rollout",
     "execution.commands.validate",
+    "execution.commands.reproduce",
 )
 
 

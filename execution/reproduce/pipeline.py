@@ -1,0 +1,464 @@
+"""The stages of ``tlfd reproduce``, by section, with their full and ``--quick`` counts.
+
+Each stage calls the library function behind one ``tlfd`` command (or a ``benchmarks/`` script's
+function) and returns what that command wrote, read back from its JSON files. Sections:
+
+- ``greeting`` (TR-LfD): the greeting dataset, the ITBN-RM with TR-LfD's learned perception,
+  VI-A replay of the held-out participants, VI-B closed loops on unseen participants with the
+  oracle and the learned observer, and the reactive policy (no temporal reasoning) on the same
+  perception;
+- ``drqn``: the two-prompt dataset with depth, the DRQN, its leave-one-participant-out folds and
+  its closed loop on the greeting rollouts' participants (Table I's DR-LfD column);
+- ``tea`` (MSS): the varied-order tea dataset, the features and max-entropy policy, the paper's
+  experiments, the GTI-like baseline, closed loops with learned perception with and without frame
+  drops;
+- ``speed``: generation rate, ITBN decision latency and closed-loop real-time factors, each beside
+  its raw limit measured in the same stage.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import sys
+import zlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from execution.reproduce.stages import Stage, StageContext
+from formats.errors import UserError
+from formats.jsonfile import read_json_object
+
+SECTIONS = ("greeting", "drqn", "tea", "speed")
+ROLLOUT_SIZE = (160, 120)  # greeting rollouts and datasets: the README's measured size
+
+# The full run: the seed tables' sizes (the README's commands).
+FULL: dict[str, dict[str, Any]] = {
+    "greeting_data": {"sessions": 108, "participants": 6, "width": 160, "height": 120},
+    "greeting_model": {"itbn": {}, "srl": {}},
+    "greeting_evaluate": {},
+    "greeting_reactive": {},
+    "greeting_rollout_oracle": {"episodes": 100},
+    "greeting_rollout_learned": {"episodes": 100},
+    "greeting_rollout_reactive": {"episodes": 100},
+    "drqn_data": {"sessions": 220, "participants": 11, "width": 160, "height": 120},
+    "drqn_model": {"drqn": {}},
+    "drqn_loo": {"folds": 0},
+    "drqn_rollout": {"episodes": 100},
+    "tea_data": {"episodes": 48, "demonstrators": 4, "width": 112, "height": 112},
+    "tea_model": {"features": {}},
+    "tea_experiments": {"draws": 5},
+    "tea_gti": {"features": {}, "gti": {}},
+    "tea_rollout": {"episodes": 100, "time_limit_s": 300.0},
+    "tea_rollout_frame_drop": {"episodes": 20, "frame_drop": 0.2, "time_limit_s": 300.0},
+    "tea_itbn": {},
+    "greeting_itbn": {},
+    "speed_generation": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
+    "speed_latency": {"sessions": 12},
+    "speed_loop": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
+}
+
+# --quick: smaller counts (the README's sizes cut so that the whole run aims at 30 minutes on 2 cores).
+QUICK_CHANGES: dict[str, dict[str, Any]] = {
+    "greeting_data": {"sessions": 48},
+    "greeting_model": {"itbn": {}, "srl": {"epochs": 6}},
+    "greeting_rollout_oracle": {"episodes": 16},
+    "greeting_rollout_learned": {"episodes": 16},
+    "greeting_rollout_reactive": {"episodes": 16},
+    "drqn_data": {"sessions": 48, "participants": 6},
+    "drqn_model": {"drqn": {"epochs": 2}},
+    "drqn_loo": {"folds": 3},
+    "drqn_rollout": {"episodes": 16},
+    "tea_data": {"episodes": 8},
+    "tea_model": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20}},
+    "tea_experiments": {"draws": 1},
+    "tea_gti": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20},
+                "gti": {"encoder_epochs": 2, "cvae_epochs": 100}},
+    "tea_rollout": {"episodes": 2},
+    "tea_rollout_frame_drop": {"episodes": 2},
+    "speed_generation": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
+    "speed_latency": {"sessions": 6},
+    "speed_loop": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
+}
+
+
+def derived_seed(seed: int, purpose: str) -> int:
+    """A seed of its own for each purpose (datasets, rollouts), from ``--seed``: the greeting
+    rollouts' participants differ from every dataset's and are shared by every greeting policy."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(purpose.encode())]).generate_state(1)[0] % 2**31)
+
+
+def stage_configs(quick: bool, overrides: dict[str, dict[str, Any]] | None = None) -> dict[str, dict[str, Any]]:
+    """Every stage's config: the full run's, ``--quick``'s changes, then ``--config``'s (checked before)."""
+    configs = copy.deepcopy(FULL)
+    for changes in ([QUICK_CHANGES] if quick else []) + ([overrides] if overrides else []):
+        for name, fields in changes.items():
+            configs[name].update(copy.deepcopy(fields))
+    return configs
+
+
+def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
+    """The whole pipeline, upstream before downstream."""
+    c = configs
+    greeting_seed, rollout_seed = derived_seed(seed, "greeting_data"), derived_seed(seed, "greeting_rollouts")
+    drqn_seed, tea_seed = derived_seed(seed, "drqn_data"), derived_seed(seed, "tea_data")
+    tea_rollout_seed = derived_seed(seed, "tea_rollouts")
+    g, d, t = c["greeting_data"], c["drqn_data"], c["tea_data"]
+    size = "--width {width} --height {height}"
+    stages = [
+        Stage("greeting_data", "greeting", _greeting_data, g, greeting_seed,
+              f"tlfd generate greeting --episodes {g['sessions']} --participants {g['participants']} "
+              f"--seed {greeting_seed} {size.format(**g)} --out stages/greeting_data/data", estimate_s=90),
+        Stage("greeting_model", "greeting", _greeting_model, c["greeting_model"], 0,
+              "tlfd train greeting --perception srl --data stages/greeting_data/data --out stages/greeting_model/model",
+              ("greeting_data",), estimate_s=300),
+        Stage("greeting_evaluate", "greeting", _greeting_evaluate, c["greeting_evaluate"], 0,
+              "tlfd evaluate greeting --observations learned --model stages/greeting_model/model "
+              "--data stages/greeting_data/data --out stages/greeting_evaluate", ("greeting_data", "greeting_model"),
+              estimate_s=60),
+        Stage("greeting_reactive", "greeting", _greeting_reactive, c["greeting_reactive"], 0,
+              "tlfd train greeting --policy reactive --data stages/greeting_data/data --out stages/greeting_reactive/model",
+              ("greeting_data",), estimate_s=10),
+    ]
+    for observer, model in (("oracle", "greeting_model"), ("learned", "greeting_model"),
+                            ("reactive", "greeting_reactive")):
+        name = f"greeting_rollout_{observer}"
+        extra = "--observer oracle" if observer == "oracle" else "--observer learned"
+        if observer == "reactive":
+            extra += " --observer-model stages/greeting_model/model"
+        upstream = (model,) if observer != "reactive" else ("greeting_reactive", "greeting_model")
+        stages.append(Stage(name, "greeting", _greeting_rollout, {**c[name], "observer": observer, "model": model},
+                            rollout_seed,
+                            f"tlfd rollout greeting --model stages/{model}/model --episodes {c[name]['episodes']} "
+                            f"{extra} --seed {rollout_seed} --width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]} "
+                            f"--out stages/{name}", upstream, estimate_s=6 * c[name]["episodes"]))
+    stages += [
+        Stage("drqn_data", "drqn", _drqn_data, d, drqn_seed,
+              f"tlfd generate greeting --max-prompts 2 --depth --episodes {d['sessions']} --participants "
+              f"{d['participants']} --seed {drqn_seed} {size.format(**d)} --out stages/drqn_data/data", estimate_s=240),
+        Stage("drqn_model", "drqn", _drqn_model, c["drqn_model"], 0,
+              "tlfd train greeting --policy drqn --data stages/drqn_data/data --out stages/drqn_model/model",
+              ("drqn_data",), estimate_s=600),
+        Stage("drqn_loo", "drqn", _drqn_loo, c["drqn_loo"], 0,
+              "tlfd evaluate greeting --loo --model stages/drqn_model/model --data stages/drqn_data/data"
+              + (f" --folds {c['drqn_loo']['folds']}" if c["drqn_loo"]["folds"] else "") + " --out stages/drqn_loo",
+              ("drqn_data", "drqn_model"), estimate_s=60 * (c["drqn_loo"]["folds"] or d["participants"])),
+        Stage("drqn_rollout", "drqn", _greeting_rollout,
+              {**c["drqn_rollout"], "observer": "drqn", "model": "drqn_model"}, rollout_seed,
+              f"tlfd rollout greeting --model stages/drqn_model/model --episodes {c['drqn_rollout']['episodes']} "
+              f"--seed {rollout_seed} --width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]} --out stages/drqn_rollout",
+              ("drqn_model",), estimate_s=6 * c["drqn_rollout"]["episodes"]),
+        Stage("tea_data", "tea", _tea_data, t, tea_seed,
+              f"tlfd generate tea --order varied --episodes {t['episodes']} --seed {tea_seed} {size.format(**t)} "
+              "--out stages/tea_data/data", estimate_s=40 * t["episodes"]),
+        Stage("tea_model", "tea", _tea_model, c["tea_model"], 0,
+              "tlfd train tea --features --data stages/tea_data/data --out stages/tea_model/model",
+              ("tea_data",), estimate_s=300),
+        Stage("tea_experiments", "tea", _tea_experiments, c["tea_experiments"], 0,
+              "tlfd evaluate tea --experiments --model stages/tea_model/model --data stages/tea_data/data "
+              "--out stages/tea_experiments", ("tea_data", "tea_model"), estimate_s=600),
+        Stage("tea_gti", "tea", _tea_gti, c["tea_gti"], 0,
+              "tlfd train tea --features --policy gti --data stages/tea_data/data --out stages/tea_gti/model; "
+              "tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model --data stages/tea_data/data",
+              ("tea_data",), estimate_s=900),
+    ]
+    for name, drop in (("tea_rollout", 0.0), ("tea_rollout_frame_drop", c["tea_rollout_frame_drop"]["frame_drop"])):
+        stages.append(Stage(name, "tea", _tea_rollout, {**c[name], "frame_drop": drop}, tea_rollout_seed,
+                            f"tlfd rollout tea --model stages/tea_model/model --observer learned --episodes "
+                            f"{c[name]['episodes']} --seed {tea_rollout_seed}"
+                            + (f" --frame-drop {drop:g}" if drop else "") + f" --out stages/{name}",
+                            ("tea_model",), estimate_s=100 * c[name]["episodes"]))
+    loop = c["speed_loop"]
+    stages += [
+        Stage("greeting_itbn", "speed", _itbn, {**c["greeting_itbn"], "task": "greeting"}, 0,
+              "tlfd train greeting --data stages/greeting_data/data --out stages/greeting_itbn/model",
+              ("greeting_data",), estimate_s=10),
+        Stage("speed_generation", "speed", _speed_generation, c["speed_generation"], 0,
+              f"python benchmarks/generate_rate.py greeting --episodes {c['speed_generation']['greeting_episodes']} "
+              f"--width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]}"
+              + (f"; python benchmarks/generate_rate.py tea --episodes {c['speed_generation']['tea_episodes']} "
+                 f"--width {t['width']} --height {t['height']}" if c["speed_generation"]["tea_episodes"] else ""),
+              estimate_s=20 + 80 * c["speed_generation"]["tea_episodes"]),
+        Stage("speed_latency", "speed", _speed_latency, c["speed_latency"], 0,
+              "python benchmarks/itbn_latency.py --data stages/greeting_data/data "
+              f"--sessions {c['speed_latency']['sessions']}", ("greeting_data", "greeting_itbn"), estimate_s=30),
+    ]
+    if loop["tea_episodes"]:
+        stages.append(Stage("tea_itbn", "speed", _itbn, {**c["tea_itbn"], "task": "tea"}, 0,
+                            "tlfd train tea --data stages/tea_data/data --out stages/tea_itbn/model",
+                            ("tea_data",), estimate_s=10))
+    stages.append(Stage("speed_loop", "speed", _speed_loop, {**loop, "width": t["width"], "height": t["height"]}, 0,
+                        f"python benchmarks/loop_rate.py greeting --model stages/greeting_itbn/model --episodes "
+                        f"{loop['greeting_episodes']} --width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]}"
+                        + (f"; python benchmarks/loop_rate.py tea --model stages/tea_itbn/model --episodes "
+                           f"{loop['tea_episodes']} --no-render" if loop["tea_episodes"] else ""),
+                        ("greeting_itbn",) + (("tea_itbn",) if loop["tea_episodes"] else ()),
+                        estimate_s=30 + 60 * loop["greeting_episodes"] + 150 * loop["tea_episodes"]))
+    return stages
+
+
+# ---------------------------------------------------------------------------------------------
+# The stages' functions: each calls a command's library function and reads back what it wrote.
+
+
+def _model(context: StageContext, name: str) -> Path:
+    return context.upstream[name].folder / "model"
+
+
+def _data(context: StageContext, name: str) -> Path:
+    return context.upstream[name].folder / "data"
+
+
+def _config(cls: Any, overrides: dict[str, Any], source: str) -> Any:
+    """A configuration dataclass with ``overrides`` on its defaults (a bad field is a one-line error)."""
+    return cls.from_dict({**cls().to_dict(), **overrides}, f"--config {source}")
+
+
+def _dataset_summary(metas: list[dict[str, Any]], group: str) -> dict[str, Any]:
+    return {"episodes": len(metas), "successful": sum(bool(m.get("success", True)) for m in metas),
+            "frames": sum(m["frames"] for m in metas), "groups": sorted({str(m.get(group)) for m in metas}),
+            "duration_s": sum(m["duration_s"] for m in metas)}
+
+
+def _greeting_data(context: StageContext) -> dict[str, Any]:
+    from sim.tasks.greeting.dataset import generate_greeting
+
+    c = context.config
+    metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
+                              seed=context.seed, workers=context.workers, width=c["width"], height=c["height"])
+    return _dataset_summary(metas, "participant")
+
+
+def _drqn_data(context: StageContext) -> dict[str, Any]:
+    from sim.tasks.greeting.dataset import generate_greeting
+
+    c = context.config
+    metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
+                              seed=context.seed, workers=context.workers, width=c["width"], height=c["height"],
+                              max_prompts=2, depth=True)
+    return _dataset_summary(metas, "participant")
+
+
+def _tea_data(context: StageContext) -> dict[str, Any]:
+    from sim.tasks.tea.dataset import generate_tea
+
+    c = context.config
+    metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, workers=context.workers,
+                         width=c["width"], height=c["height"], order="varied", demonstrators=c["demonstrators"])
+    return _dataset_summary(metas, "demonstrator")
+
+
+def _training(model: Path) -> dict[str, Any]:
+    return read_json_object(model / "model.json", UserError).get("training", {})
+
+
+def _greeting_model(context: StageContext) -> dict[str, Any]:
+    from learning.perception.configuration_srl import SrlConfig
+    from learning.policies.configuration_itbn import ItbnConfig
+    from learning.train import train_model
+
+    c = context.config
+    model = train_model("greeting", _data(context, "greeting_data"), context.folder / "model",
+                        _config(ItbnConfig, c["itbn"], "greeting_model.itbn"), report=context.report,
+                        perception="srl", perception_config=_config(SrlConfig, c["srl"], "greeting_model.srl"))
+    perception = read_json_object(model / "perception" / "perception.json", UserError)
+    return {"fusion": perception["fusion"], "validation": perception["metrics"], "training": _training(model)}
+
+
+def _greeting_reactive(context: StageContext) -> dict[str, Any]:
+    from learning.train import train_model
+
+    model = train_model("greeting", _data(context, "greeting_data"), context.folder / "model", report=context.report,
+                        policy="reactive")
+    return {"training": _training(model)}
+
+
+def _itbn(context: StageContext) -> dict[str, Any]:
+    from learning.train import train_model
+
+    task = context.config["task"]
+    model = train_model(task, _data(context, f"{task}_data"), context.folder / "model", report=context.report)
+    return {"training": _training(model)}
+
+
+def _greeting_evaluate(context: StageContext) -> dict[str, Any]:
+    from learning.evaluate import evaluate
+
+    metrics = evaluate(_model(context, "greeting_model"), _data(context, "greeting_data"), observations="learned",
+                       task="greeting", out_dir=context.folder, report=context.report)
+    return {key: metrics[key] for key in ("sessions", "sessions_correct", "session_accuracy", "atomic",
+                                          "atomic_accuracy", "windows", "windows_misread", "windows_learned")}
+
+
+def _greeting_rollout(context: StageContext) -> dict[str, Any]:
+    from execution.rollout import rollout
+
+    c = context.config
+    observer = {"oracle": "oracle", "drqn": "oracle"}.get(c["observer"], "learned")
+    observer_model = _model(context, "greeting_model") if c["observer"] == "reactive" else None
+    info = rollout("greeting", _model(context, c["model"]), c["episodes"], context.folder, seed=context.seed,
+                   workers=context.workers, observer=observer, observer_model=observer_model,
+                   width=ROLLOUT_SIZE[0], height=ROLLOUT_SIZE[1], report=context.report)
+    timing = read_json_object(context.folder / "timing.json", UserError)
+    return {"policy": info["policy"], "observer": info["observer"], "aggregated": info["aggregated"],
+            "table_i": info["table_i"], "eval_s": timing["eval_s"]}
+
+
+def _drqn_model(context: StageContext) -> dict[str, Any]:
+    from learning.policies.configuration_drqn import DrqnConfig
+    from learning.train import train_model
+
+    model = train_model("greeting", _data(context, "drqn_data"), context.folder / "model",
+                        _config(DrqnConfig, context.config["drqn"], "drqn_model.drqn"), report=context.report,
+                        policy="drqn")
+    return {"training": _training(model)}
+
+
+def _drqn_loo(context: StageContext) -> dict[str, Any]:
+    from learning.drqn_loo import leave_one_participant_out
+
+    leave_one_participant_out(_model(context, "drqn_model"), _data(context, "drqn_data"),
+                              context.config["folds"] or None, context.folder, report=context.report)
+    metrics = read_json_object(context.folder / "metrics.json", UserError)
+    return {key: metrics[key] for key in ("participants", "folds", "mean_accuracy", "std_accuracy",
+                                          "random_mean_accuracy", "pooled_accuracy", "best_fold", "worst_fold",
+                                          "fold_seconds")}
+
+
+def _tea_model(context: StageContext) -> dict[str, Any]:
+    from learning.perception.configuration_itr import ItrConfig
+    from learning.train import train_model
+    from learning.policies.factory import policy_class
+
+    model = train_model("tea", _data(context, "tea_data"), context.folder / "model",
+                        policy_class("maxent").default_config(), report=context.report, policy="maxent",
+                        features=True,
+                        features_config=_config(ItrConfig, context.config["features"], "tea_model.features"))
+    features = read_json_object(model / "features" / "features.json", UserError)
+    return {"split": features.get("split"), "metrics": features.get("metrics")}
+
+
+def _tea_episodes(data: Path) -> list[Any]:
+    from learning.dataset import load_dataset
+
+    return [e for e in load_dataset(data, "tea").episodes if e.success]
+
+
+def _tea_experiments(context: StageContext) -> dict[str, Any]:
+    from learning.perception.modeling_itr import FeatureModel
+    from learning.tea_experiments import run_experiments
+
+    model = FeatureModel.load(_model(context, "tea_model") / "features")
+    episodes = {e.index: e for e in _tea_episodes(_data(context, "tea_data"))}
+    results = run_experiments(model, episodes, context.folder, draws=context.config["draws"], report=context.report)
+    return {key: value for key, value in results.items() if key != "plots"}
+
+
+def _tea_gti(context: StageContext) -> dict[str, Any]:
+    from learning.perception.configuration_itr import ItrConfig
+    from learning.policies.configuration_gti import GtiConfig
+    from learning.tea_decisions import evaluate_policies
+    from learning.train import train_model
+
+    c = context.config
+    data = _data(context, "tea_data")
+    model = train_model("tea", data, context.folder / "model", _config(GtiConfig, c["gti"], "tea_gti.gti"),
+                        report=context.report, policy="gti", features=True,
+                        features_config=_config(ItrConfig, c["features"], "tea_gti.features"))
+    return evaluate_policies(model, _tea_episodes(data), 0.0)
+
+
+def _tea_rollout(context: StageContext) -> dict[str, Any]:
+    from execution.rollout import rollout
+
+    c = context.config
+    info = rollout("tea", _model(context, "tea_model"), c["episodes"], context.folder, seed=context.seed,
+                   workers=context.workers, observer="learned", frame_drop=c["frame_drop"],
+                   time_limit_s=c["time_limit_s"], report=context.report)
+    return {"policy": info["policy"], "aggregated": info["aggregated"], "orders": info["orders"],
+            "recovery": info["recovery"], "frame_drop": c["frame_drop"],
+            "frames_lost": sum(e.get("frames_lost") or 0 for e in info["per_episode"]),
+            "frames_filmed": sum(e.get("frames_filmed") or 0 for e in info["per_episode"])}
+
+
+def benchmark(name: str) -> Any:
+    """The ``benchmarks/NAME.py`` script of this checkout, imported as a module (its functions are used)."""
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / f"{name}.py"
+    if not path.is_file():
+        raise UserError(f"{path}: not found; the speed section runs the benchmarks of a source checkout")
+    module_name = f"tlfd_benchmarks.{name}"
+    if module_name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(module_name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[module_name]
+
+
+def _speed_generation(context: StageContext) -> dict[str, Any]:
+    from sim.tasks import get_task
+
+    rate = benchmark("generate_rate")
+    c = context.config
+    sizes = {"greeting": ROLLOUT_SIZE, "tea": (112, 112)}
+    results = {}
+    for task in ("greeting", "tea"):
+        episodes = c[f"{task}_episodes"]
+        if not episodes:
+            continue
+        fps, (width, height) = get_task(task).fps, sizes[task]
+        before, cpu_before = rate.raw_frame_rate(task, fps, width, height, c["raw_seconds"])
+        per_minute, frames_per_s, realtime, frames_per_cpu_s = rate.generation_rate(task, episodes, fps, width,
+                                                                                    height, 1)
+        after, cpu_after = rate.raw_frame_rate(task, fps, width, height, c["raw_seconds"])
+        raw, raw_cpu = (before + after) / 2, (cpu_before + cpu_after) / 2
+        results[task] = {"episodes": episodes, "width": width, "height": height, "fps": fps,
+                         "episodes_per_min": per_minute, "frames_per_s": frames_per_s,
+                         "simulated_s_per_wall_s": realtime, "raw_frames_per_s": raw,
+                         "raw_before": before, "raw_after": after, "ratio": frames_per_s / raw,
+                         "frames_per_cpu_s": frames_per_cpu_s, "raw_frames_per_cpu_s": raw_cpu,
+                         "cpu_ratio": frames_per_cpu_s / raw_cpu}
+    return results
+
+
+def _speed_latency(context: StageContext) -> dict[str, Any]:
+    from learning.dataset import load_dataset
+    from learning.evaluate import select_episodes
+    from learning.policies.modeling_itbn import ItbnReasoningModel
+
+    latency = benchmark("itbn_latency")
+    data = _data(context, "greeting_data")
+    model = ItbnReasoningModel.load(_model(context, "greeting_itbn"))
+    episodes = select_episodes(model.training, load_dataset(data, "greeting").episodes, "test", data)
+    episodes = episodes[: context.config["sessions"]]
+    results: dict[str, Any] = {"sessions": len(episodes)}
+    for backend in ("fast", "pgmpy"):
+        (_, warm), _ = latency.decision_latencies(model, episodes, backend)
+        results[backend] = {"decisions": len(warm), "median_ms": 1e3 * float(np.median(warm)),
+                            "p99_ms": 1e3 * float(np.percentile(warm, 99))}
+    # The limit of a decision: the time between two observation windows, when the next one arrives.
+    results["window_period_ms"] = 1e3 * model.config.stride_frames / model.config.fps
+    return results
+
+
+def _speed_loop(context: StageContext) -> dict[str, Any]:
+    rate = benchmark("loop_rate")
+    c = context.config
+    results = {}
+    plans = [("greeting", "greeting_itbn", c["greeting_episodes"], ROLLOUT_SIZE, True),
+             ("tea", "tea_itbn", c["tea_episodes"], (c["width"], c["height"]), False)]
+    for task, model, episodes, (width, height), render in plans:
+        if not episodes:
+            continue
+        before, cpu_before = rate.raw_realtime_factor(task, width, height, render, c["raw_seconds"])
+        loop, loop_cpu, pc_success = rate.loop_realtime_factor(task, _model(context, model), episodes, width, height,
+                                                               render, 1)
+        after, cpu_after = rate.raw_realtime_factor(task, width, height, render, c["raw_seconds"])
+        raw, raw_cpu = (before + after) / 2, (cpu_before + cpu_after) / 2
+        results[task] = {"episodes": episodes, "render": render, "width": width, "height": height,
+                         "realtime_factor": loop, "raw_realtime_factor": raw, "raw_before": before,
+                         "raw_after": after, "ratio": loop / raw, "cpu_realtime_factor": loop_cpu,
+                         "raw_cpu_realtime_factor": raw_cpu, "pc_success": pc_success}
+    return results

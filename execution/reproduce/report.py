@@ -1,0 +1,432 @@
+"""What ``tlfd reproduce`` writes at the end: ``results.json``, ``REPORT.md`` and ``plots/*.png``.
+
+Every number comes from a stage's ``stage.json`` (what a command wrote, read back); the published
+numbers come from :data:`execution.reproduce.published.PUBLISHED`. A figure whose stage did not run
+(``--only`` another section) is listed as not run, never filled in.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import shutil
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from execution.reproduce.published import DRQN, MSS, PUBLISHED, TRLFD, response_id
+from execution.reproduce.stages import Stage, StageRecord
+from formats.atomic import write_json_atomic, write_text_atomic
+
+RESULTS_FORMAT = "tlfd-reproduce-results"
+RESULTS_VERSION = 1
+SECTION_PAPERS = {"greeting": TRLFD, "drqn": DRQN, "tea": MSS, "speed": "Speed (this stack)"}
+# Figures the papers report that no stage of tlfd reproduce measures yet, though a command exists.
+NOT_WIRED = (
+    ("greeting", "stress: --observer noisy with TR-LfD's audio confusion matrix (tlfd rollout greeting --confusion)"),
+    ("greeting", "perception latency per window (benchmarks/perception_rate.py)"),
+    ("tea", "BC and GTI-like closed loops (tlfd rollout tea with a --policy bc or gti model)"),
+    ("tea", "tea decision latency of the seeing policy (benchmarks/tea_decision_rate.py)"),
+)
+
+
+def machine() -> dict[str, Any]:
+    """The machine the run measured: cores, CPU model, GPU (torch's view) or none."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    gpu = "none"
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            gpu = ", ".join(torch.cuda.get_device_name(i) for i in range(torch.cuda.device_count()))
+    except ImportError:
+        pass
+    return {"cores": os.cpu_count(), "cpu": model, "gpu": gpu, "python": platform.python_version(),
+            "system": platform.platform()}
+
+
+def _figure(figure_id: str, section: str, stage: StageRecord, figure: str, ours: float | None, text: str,
+            unit: str = "fraction", data: str = "", published: str | None = None) -> dict[str, Any]:
+    entry = PUBLISHED.get(published or figure_id)
+    row: dict[str, Any] = {"id": figure_id, "section": section, "figure": figure, "ours": ours, "ours_text": text,
+                           "unit": unit, "stage": stage.name, "command": stage.command,
+                           "data": f"stages/{stage.name}/{data}" if data else f"stages/{stage.name}/stage.json"}
+    if entry is not None:
+        row.update({"paper": entry["paper"], "paper_figure": entry["figure"], "published": entry["published"],
+                    "published_source": entry["source"], "bound": entry.get("bound")})
+        if ours is not None:
+            row["difference"] = ours - entry["published"]
+    return row
+
+
+def pct(value: float) -> str:
+    return f"{100 * value:.1f}%"
+
+
+def _fraction(correct: int, total: int) -> str:
+    return f"{100 * correct / total:.1f}% ({correct}/{total})" if total else "no cases"
+
+
+def greeting_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+    figures = []
+    evaluate = records.get("greeting_evaluate")
+    if evaluate is not None:
+        r = evaluate.results
+        for modality, values in r["windows_learned"].items():
+            figures.append(_figure(f"trlfd.windows.{modality}", "greeting", evaluate,
+                                   f"window accuracy, {modality}, held-out participants ({r['windows']} windows)",
+                                   values["accuracy"], pct(values["accuracy"]), data="metrics.json",
+                                   published="trlfd.windows.fused"))
+            for name, value in values["per_class"].items():
+                if value is not None:
+                    figures.append(_figure(f"trlfd.windows.{modality}.{name}", "greeting", evaluate,
+                                           f"window accuracy, {modality}, class {name}", value, pct(value),
+                                           data="metrics.json"))
+        figures.append(_figure("trlfd.vi_a.session", "greeting", evaluate,
+                               "VI-A: session accuracy, held-out participants, learned observations",
+                               r["session_accuracy"], _fraction(r["sessions_correct"], r["sessions"]),
+                               data="metrics.json"))
+        figures.append(_figure("trlfd.vi_a.atomic", "greeting", evaluate, "VI-A: atomic action accuracy",
+                               r["atomic_accuracy"], pct(r["atomic_accuracy"]), data="metrics.json"))
+        for action, values in sorted(r["atomic"].items()):
+            figures.append(_figure(f"trlfd.vi_a.atomic.{action}", "greeting", evaluate, f"VI-A: atomic action {action}",
+                                   values["accuracy"], _fraction(values["correct"], values["total"]),
+                                   data="metrics.json"))
+    columns = (("greeting_rollout_learned", "trlfd", "TR-LfD (ITBN-RM, learned perception)"),
+               ("drqn_rollout", "drlfd", "DR-LfD (the DRQN)"),
+               ("greeting_rollout_oracle", "oracle", "ITBN-RM, oracle observer"),
+               ("greeting_rollout_reactive", "reactive", "no temporal reasoning (reactive, learned perception)"))
+    for stage_name, column, title in columns:
+        stage = records.get(stage_name)
+        if stage is None:
+            continue
+        aggregated = stage.results["aggregated"]
+        episodes = aggregated["n_episodes"]
+        successes = round(aggregated["pc_success"] * episodes / 100)
+        if column == "trlfd":
+            figures.append(_figure("trlfd.vi_b.closed_loop", "greeting", stage,
+                                   f"VI-B: closed loop, {episodes} unseen participants, learned observer",
+                                   successes / episodes, _fraction(successes, episodes), data="eval_info.json"))
+        figures.append(_figure(f"trlfd.table_i.{column}.all", "greeting", stage, f"Table I: {title}, total",
+                               successes / episodes, _fraction(successes, episodes), data="eval_info.json"))
+        for row in stage.results["table_i"]:
+            name = response_id(row["gaze"], row["gesture"], row["speech"])
+            if row["episodes"]:
+                figures.append(_figure(f"trlfd.table_i.{column}.{name}", "greeting", stage,
+                                       f"Table I: {title}, response {name}", row["accuracy"],
+                                       _fraction(row["successes"], row["episodes"]), data="eval_info.json"))
+    return figures
+
+
+def drqn_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+    stage = records.get("drqn_loo")
+    if stage is None or stage.results["mean_accuracy"] is None:
+        return []
+    r = stage.results
+    scored = [f for f in r["folds"] if f["accuracy"] is not None]
+    figures = [
+        _figure("drqn.loo.mean", "drqn", stage, f"leave-one-participant-out, mean over {len(scored)} folds",
+                r["mean_accuracy"], f"{pct(r['mean_accuracy'])} ± {pct(r['std_accuracy'])}", data="metrics.json"),
+        _figure("drqn.loo.random", "drqn", stage, "random policy on the same decision points",
+                r["random_mean_accuracy"], pct(r["random_mean_accuracy"]), data="metrics.json"),
+        _figure("drqn.loo.best", "drqn", stage, f"best fold ({r['best_fold']['participant']})",
+                r["best_fold"]["accuracy"], pct(r["best_fold"]["accuracy"]), data="metrics.json"),
+        _figure("drqn.loo.worst", "drqn", stage, f"worst fold ({r['worst_fold']['participant']})",
+                r["worst_fold"]["accuracy"], pct(r["worst_fold"]["accuracy"]), data="metrics.json"),
+    ]
+    for fold in scored:
+        figures.append(_figure(f"drqn.loo.fold.{fold['participant']}", "drqn", stage,
+                               f"fold {fold['participant']} ({fold['decision_points']} decision points)",
+                               fold["accuracy"], _fraction(fold["correct"], fold["decision_points"]),
+                               data="metrics.json"))
+    return figures
+
+
+def tea_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+    figures = []
+    experiments = records.get("tea_experiments")
+    if experiments is not None:
+        r = experiments.results
+        n = r["training_demonstrations"]
+        for kind, row in r["fig4a"].items():
+            for count, value in row.items():
+                figures.append(_figure(f"mss.fig4a.{kind}.{count}", "tea", experiments,
+                                       f"Fig. 4a: {kind}, top {count} features, {n} demonstrations", value, pct(value),
+                                       data="experiments.json"))
+        for name in ("fig4b", "fig5"):
+            for kind, row in r[name].items():
+                for count, value in row.items():
+                    label = "Fig. 4b" if name == "fig4b" else "Fig. 5"
+                    published = f"mss.{name}.{kind}.{count}"
+                    if name == "fig5" and kind == "bc" and int(count) == n:
+                        published = "mss.fig5.bc.all"
+                    figures.append(_figure(f"mss.{name}.{kind}.{count}", "tea", experiments,
+                                           f"{label}: {kind}, top {r['top']}, {count} demonstrations", value,
+                                           pct(value), data="experiments.json", published=published))
+        for loss, value in r["table1_frame_loss"].items():
+            figures.append(_figure(f"mss.table_i.{loss}", "tea", experiments,
+                                   f"Table I: {loss} of each held-out segment's frames lost", value, pct(value),
+                                   data="experiments.json"))
+    gti = records.get("tea_gti")
+    if gti is not None:
+        r = gti.results
+        for name in ("maxent", "bc", "gti"):
+            if name in r["accuracy"]:
+                figures.append(_figure(f"mss.gti.{name}", "tea", gti,
+                                       f"next sub-task, {name}, {r['decisions']} held-out decisions",
+                                       r["accuracy"][name], pct(r["accuracy"][name]), data="stage.json"))
+    for stage_name, title in (("tea_rollout", "closed loop, max-entropy policy, learned perception"),
+                              ("tea_rollout_frame_drop", "the same with frame drops")):
+        stage = records.get(stage_name)
+        if stage is None:
+            continue
+        a = stage.results["aggregated"]
+        successes = round(a["pc_success"] * a["n_episodes"] / 100)
+        lost = stage.results["frames_lost"], stage.results["frames_filmed"]
+        text = _fraction(successes, a["n_episodes"])
+        if stage.results["frame_drop"]:
+            text += f"; {lost[0]} of {lost[1]} frames lost" if lost[1] else ""
+            title = f"{title} (--frame-drop {stage.results['frame_drop']:g})"
+        figures.append(_figure(f"mss.{stage_name}", "tea", stage, title, successes / a["n_episodes"], text,
+                               data="eval_info.json"))
+    return figures
+
+
+def speed_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+    figures = []
+    generation = records.get("speed_generation")
+    if generation is not None:
+        for task, r in generation.results.items():
+            figures.append(_figure(f"speed.generation.{task}", "speed", generation,
+                                   f"{task} generation at {r['width']}x{r['height']}, frames/s (one worker)",
+                                   r["frames_per_s"], f"{r['frames_per_s']:.1f} frames/s "
+                                   f"({r['episodes_per_min']:.2f} episodes/min)", unit="frames/s") |
+                           {"raw_limit": r["raw_frames_per_s"], "ratio": r["ratio"],
+                            "raw_text": f"{r['raw_frames_per_s']:.1f} frames/s raw physics+render"})
+    latency = records.get("speed_latency")
+    if latency is not None:
+        r = latency.results
+        for backend in ("fast", "pgmpy"):
+            figures.append(_figure(f"speed.latency.{backend}", "speed", latency,
+                                   f"ITBN decision latency, {backend}, median of {r[backend]['decisions']} decisions",
+                                   r[backend]["median_ms"], f"{r[backend]['median_ms']:.3f} ms "
+                                   f"(p99 {r[backend]['p99_ms']:.3f} ms)", unit="ms") |
+                           {"raw_limit": r["window_period_ms"], "ratio": r[backend]["median_ms"] / r["window_period_ms"],
+                            "raw_text": f"{r['window_period_ms']:.0f} ms between windows"})
+    loop = records.get("speed_loop")
+    if loop is not None:
+        for task, r in loop.results.items():
+            look = f"{r['width']}x{r['height']}, rendering" if r["render"] else "no rendering"
+            figures.append(_figure(f"speed.loop.{task}", "speed", loop,
+                                   f"{task} closed loop ({look}, oracle, {r['episodes']} episode(s)), real-time factor",
+                                   r["realtime_factor"], f"{r['realtime_factor']:.2f} simulated s per wall s",
+                                   unit="x") |
+                           {"raw_limit": r["raw_realtime_factor"], "ratio": r["ratio"],
+                            "raw_text": f"{r['raw_realtime_factor']:.2f} raw physics" + ("+render" if r["render"] else "")})
+    return figures
+
+
+FIGURES_BY_SECTION: dict[str, Callable[[dict[str, StageRecord]], list[dict[str, Any]]]] = {
+    "greeting": greeting_figures, "drqn": drqn_figures, "tea": tea_figures, "speed": speed_figures}
+
+
+def collect(records: dict[str, StageRecord], stages: Sequence[Stage], counts: str, changed: dict[str, Any],
+            wall_s: float, ran: Sequence[str], argv: Sequence[str]) -> dict[str, Any]:
+    """``results.json``: every figure the finished stages give, the stages, the machine and the run."""
+    figures = [f for section in FIGURES_BY_SECTION.values() for f in section(records)]
+    for f in figures:
+        for key in ("ours", "difference", "raw_limit", "ratio"):
+            if key in f and f[key] is not None and not math.isfinite(f[key]):
+                raise ValueError(f"figure {f['id']}: {key} is not a finite number ({f[key]})")
+    sections = {s.section for s in stages}
+    return {
+        "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "command": "tlfd reproduce " + " ".join(argv),
+        "counts": counts, "changed_counts": changed, "machine": machine(), "wall_s": wall_s,
+        "stages_run": list(ran),
+        "stages": {name: {"section": r.section, "key": r.key, "wall_s": r.wall_s, "command": r.command,
+                          "config": r.config, "seed": r.seed} for name, r in records.items()},
+        "sections": {name: {"paper": SECTION_PAPERS[name], "complete": all(s.name in records for s in stages
+                                                                            if s.section == name)}
+                     for name in SECTION_PAPERS if name in sections},
+        "figures": figures,
+        "not_wired": [{"section": section, "figure": text} for section, text in NOT_WIRED if section in sections],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# REPORT.md
+
+
+def _value(figure: dict[str, Any], key: str) -> str:
+    value = figure[key]
+    if figure["unit"] == "fraction":
+        return f"{'+' if key == 'difference' and value > 0 else ''}{100 * value:.1f}" + ("%" if key != "difference"
+                                                                                          else " points")
+    return f"{value:.3g}"
+
+
+def _table(figures: list[dict[str, Any]]) -> list[str]:
+    published = [f for f in figures if "published" in f]
+    measured = [f for f in figures if "published" not in f and "raw_limit" not in f]
+    limited = [f for f in figures if "raw_limit" in f]
+    lines = []
+    if published:
+        lines += ["| figure | published | ours | difference | stage |", "|---|---|---|---|---|"]
+        for f in published:
+            bound = "over " if f.get("bound") == "over" else ""
+            lines.append(f"| {f['figure']} | {bound}{100 * f['published']:.2f}% ({f['published_source']}) | "
+                         f"{f['ours_text']} | {_value(f, 'difference')} | {f['stage']} |")
+        lines.append("")
+    if measured:
+        lines += ["Measured here, with no published counterpart:", "", "| figure | ours | stage |", "|---|---|---|"]
+        lines += [f"| {f['figure']} | {f['ours_text']} | {f['stage']} |" for f in measured]
+        lines.append("")
+    if limited:
+        lines += ["| figure | ours | raw limit, same run | ratio | stage |", "|---|---|---|---|---|"]
+        lines += [f"| {f['figure']} | {f['ours_text']} | {f['raw_text']} | {f['ratio']:.3g} | {f['stage']} |"
+                  for f in limited]
+        lines.append("")
+    return lines
+
+
+def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], records: dict[str, StageRecord],
+                 plots: list[str]) -> Path:
+    """``OUT/REPORT.md``: one section per paper, each figure with the published number, ours and the
+    difference, the stages' commands and data, the machine and the wall time."""
+    m = results["machine"]
+    lines = ["# tlfd reproduce", "",
+             f"Command: `{results['command']}`. Counts: {results['counts']}.", "",
+             f"Machine: {m['cores']} cores, {m['cpu']}, GPU: {m['gpu']}; Python {m['python']}.", "",
+             f"Wall time of this invocation: {results['wall_s']:.1f} s; stages run: "
+             f"{', '.join(results['stages_run']) or 'none (every stage was cached)'}; sum of the stages' own "
+             f"wall times when they ran: {sum(r.wall_s for r in records.values()):.1f} s.", ""]
+    if results["changed_counts"]:
+        lines += ["Counts that differ from the full run (stage: field full -> here):", ""]
+        for name, fields in results["changed_counts"].items():
+            lines.append(f"- {name}: " + "; ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in fields.items()))
+        lines.append("")
+    figures = results["figures"]
+    by_stage = {s.name: s for s in stages}
+    for section, paper in SECTION_PAPERS.items():
+        if section not in results["sections"]:
+            continue
+        lines += [f"## {paper}", ""]
+        own = [f for f in figures if f["section"] == section]
+        missing = [s.name for s in stages if s.section == section and s.name not in records]
+        if own:
+            lines += _table(own)
+        if missing:
+            lines += [f"Not run in this output folder: {', '.join(missing)} (`tlfd reproduce --only {section}`).", ""]
+        used = [name for name in dict.fromkeys(f["stage"] for f in own)]
+        used += [s.name for s in stages if s.section == section and s.name in records and s.name not in used]
+        lines += ["Stages, their commands and data:", ""]
+        for name in used:
+            record = records[name]
+            lines.append(f"- `{name}` ({record.wall_s:.1f} s): `{by_stage[name].command}`; data "
+                         f"`stages/{name}/`")
+        wired = [item["figure"] for item in results["not_wired"] if item["section"] == section]
+        if wired:
+            lines += ["", "Not wired into `tlfd reproduce` yet (a command exists): " + "; ".join(wired) + "."]
+        lines.append("")
+    if plots:
+        lines += ["## Plots", ""] + [f"![{p}](plots/{p})" for p in plots] + [""]
+    return write_text_atomic(out / "REPORT.md", "\n".join(lines))
+
+
+# ---------------------------------------------------------------------------------------------
+# plots
+
+
+def draw_plots(out: Path, records: dict[str, StageRecord], figures: list[dict[str, Any]]) -> list[str]:
+    """``OUT/plots/*.png`` for the figures whose data this output folder holds; returns their names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    folder = out / "plots"
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    drawn: list[str] = []
+    if "greeting_evaluate" in records:
+        drawn.append(_confusion_plot(plt, folder, records["greeting_evaluate"].results["windows_learned"]))
+    table = [f for f in figures if f["id"].startswith("trlfd.table_i.") and not f["id"].endswith(".all")]
+    if table:
+        drawn.append(_table_i_plot(plt, folder, table))
+    if "drqn_loo" in records and records["drqn_loo"].results["mean_accuracy"] is not None:
+        from learning.drqn_loo import plot_folds
+
+        plot_folds(records["drqn_loo"].results, folder / "drqn_folds.png")
+        drawn.append("drqn_folds.png")
+    if "tea_experiments" in records:
+        from learning.tea_experiments import draw_experiments
+
+        with tempfile.TemporaryDirectory() as tmp:
+            for name in draw_experiments(Path(tmp), records["tea_experiments"].results):
+                shutil.move(Path(tmp) / name, folder / f"mss_{name}")
+                drawn.append(f"mss_{name}")
+    return drawn
+
+
+def _save(plt, figure, path: Path) -> str:
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    figure.tight_layout()
+    figure.savefig(tmp, dpi=120)
+    plt.close(figure)
+    os.replace(tmp, path)
+    return path.name
+
+
+def _confusion_plot(plt, folder: Path, windows: dict[str, Any]) -> str:
+    """TR-LfD Fig. 8: P(observed | true) of each classifier on the held-out participants' windows."""
+    figure, axes = plt.subplots(1, len(windows), figsize=(4 * len(windows), 3.6))
+    for axis, (name, values) in zip(list(axes), windows.items()):
+        classes = list(values["confusion"])
+        matrix = [[values["confusion"][t][p] for p in classes] for t in classes]
+        axis.imshow(matrix, vmin=0, vmax=1, cmap="Blues")
+        for i, row in enumerate(matrix):
+            for j, p in enumerate(row):
+                axis.text(j, i, f"{100 * p:.0f}", ha="center", va="center", color="white" if p > 0.5 else "black")
+        axis.set_xticks(range(len(classes)), classes)
+        axis.set_yticks(range(len(classes)), classes)
+        axis.set_xlabel("observed")
+        axis.set_ylabel("true")
+        axis.set_title(f"{name}: {100 * values['accuracy']:.1f}%")
+    return _save(plt, figure, folder / "trlfd_confusion.png")
+
+
+def _table_i_plot(plt, folder: Path, table: list[dict[str, Any]]) -> str:
+    """TR-LfD Table I as bars: each column's accuracy per response combination, the paper's beside ours."""
+    import numpy as np
+
+    rows = list(dict.fromkeys(f["id"].rsplit(".", 1)[1] for f in table))
+    series: dict[str, dict[str, float]] = {}
+    for f in table:
+        column, row = f["id"].split(".")[2], f["id"].rsplit(".", 1)[1]
+        series.setdefault(f"{column} (ours)", {})[row] = f["ours"]
+        if "published" in f:
+            series.setdefault(f"{column} (paper)", {})[row] = f["published"]
+    x = np.arange(len(rows))
+    width = 0.8 / len(series)
+    figure, axis = plt.subplots(figsize=(max(6.0, 1.1 * len(rows) + 2), 4))
+    for k, (name, values) in enumerate(sorted(series.items())):
+        axis.bar(x + k * width - 0.4 + width / 2, [100 * values.get(r, float("nan")) for r in rows], width, label=name)
+    axis.set_xticks(x, rows, rotation=30, ha="right")
+    axis.set_ylim(0, 105)
+    axis.set_ylabel("successful interventions (%)")
+    axis.set_title("TR-LfD Table I by response (a missing bar: no episode of that response)")
+    axis.legend(fontsize=7)
+    return _save(plt, figure, folder / "trlfd_table_i.png")
+
+
+def write_results(out: Path, results: dict[str, Any]) -> Path:
+    return write_json_atomic(out / "results.json", results)

@@ -1,0 +1,68 @@
+"""``reproduce()``: run the stages of the chosen sections into ``OUT`` and write the report."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from execution.reproduce.pipeline import FULL, SECTIONS, build_stages, stage_configs
+from execution.reproduce.report import collect, draw_plots, write_report, write_results
+from execution.reproduce.stages import check_config_overrides, run_stages, with_upstream
+from formats.atomic import write_json_atomic
+from formats.errors import UserError
+from formats.jsonfile import read_json
+from formats.locking import output_lock
+
+
+def load_overrides(path: Path | None) -> dict[str, dict[str, Any]]:
+    """A ``--config`` file: ``{stage: {field: value}}`` over the defaults; checked against them."""
+    if path is None:
+        return {}
+    overrides = read_json(path, UserError)
+    check_config_overrides(overrides, FULL, str(path))
+    return overrides
+
+
+def changed_counts(configs: dict[str, dict[str, Any]]) -> dict[str, dict[str, list[Any]]]:
+    """Each stage's fields that differ from the full run's, as ``[full, here]``."""
+    return {name: {k: [FULL[name].get(k), v] for k, v in config.items() if k in FULL[name] and FULL[name][k] != v}
+            for name, config in configs.items()
+            if any(k in FULL[name] and FULL[name][k] != v for k, v in config.items())}
+
+
+def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None = None, seed: int = 0,
+              workers: int = 1, config_path: str | Path | None = None, progress: bool = True,
+              report: Callable[[str], None] = print, argv: Sequence[str] = ()) -> dict[str, Any]:
+    """Run every section (or those in ``only`` and their upstream stages) into ``out``; write
+    ``results.json``, ``REPORT.md`` and ``plots/``; returns the results.
+
+    Stages already finished in ``out`` with the same key (code, config, seed, upstream) are not
+    run again; ``OUT/run.json`` lists the stages this call ran and those it found cached.
+    """
+    out = Path(out)
+    unknown = sorted(set(only or ()) - set(SECTIONS))
+    if unknown:
+        raise UserError(f"--only: unknown section(s) {', '.join(unknown)} (choose from {', '.join(SECTIONS)})")
+    overrides = load_overrides(Path(config_path) if config_path is not None else None)
+    configs = stage_configs(quick, overrides)
+    stages = build_stages(configs, seed)
+    sections = list(only) if only else list(SECTIONS)
+    chosen = with_upstream(stages, [s.name for s in stages if s.section in sections])
+    counts = ("full" if not quick else "--quick") + (f", with --config {config_path}" if config_path else "")
+    began = time.perf_counter()
+    with output_lock(out):
+        records = run_stages(chosen, out, workers=workers, progress=progress, report=report)
+        ran = [name for name, r in records.items() if r.ran]
+        write_json_atomic(out / "run.json", {"ran": ran, "cached": [n for n, r in records.items() if not r.ran]})
+        wall = time.perf_counter() - began
+        changed = changed_counts({s.name: configs[s.name] for s in chosen})
+        results = collect(records, chosen, counts, changed, wall, ran, argv)
+        plots = draw_plots(out, records, results["figures"])
+        results["plots"] = plots
+        write_results(out, results)
+        write_report(out, results, chosen, records, plots)
+    report(f"reproduce: {len(ran)} stage(s) run, {len(records) - len(ran)} cached, {wall:.1f} s; "
+           f"report: {out / 'REPORT.md'}")
+    return results
