@@ -32,7 +32,6 @@ from formats.errors import UserError
 from formats.jsonfile import read_json_object
 
 SECTIONS = ("greeting", "drqn", "tea", "speed")
-ROLLOUT_SIZE = (160, 120)  # greeting rollouts and datasets: the README's measured size
 
 # The full run: the seed tables' sizes (the README's commands).
 FULL: dict[str, dict[str, Any]] = {
@@ -47,14 +46,14 @@ FULL: dict[str, dict[str, Any]] = {
     "drqn_model": {"drqn": {}},
     "drqn_loo": {"folds": 0},
     "drqn_rollout": {"episodes": 100},
-    "tea_data": {"episodes": 48, "demonstrators": 4, "width": 112, "height": 112},
-    "tea_model": {"features": {}},
+    "tea_data": {"episodes": 48, "demonstrators": 4, "width": 112, "height": 112, "subtasks": 7},
+    "tea_model": {"features": {}, "maxent": {}},
     "tea_experiments": {"draws": 5},
     "tea_gti": {"features": {}, "gti": {}},
     "tea_rollout": {"episodes": 100, "time_limit_s": 300.0},
     "tea_rollout_frame_drop": {"episodes": 20, "frame_drop": 0.2, "time_limit_s": 300.0},
-    "tea_itbn": {},
-    "greeting_itbn": {},
+    "tea_itbn": {"itbn": {}},
+    "greeting_itbn": {"itbn": {}},
     "speed_generation": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
     "speed_latency": {"sessions": 12},
     "speed_loop": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
@@ -129,11 +128,13 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
         if observer == "reactive":
             extra += " --observer-model stages/greeting_model/model"
         upstream = (model,) if observer != "reactive" else ("greeting_reactive", "greeting_model")
-        stages.append(Stage(name, "greeting", _greeting_rollout, {**c[name], "observer": observer, "model": model},
+        stages.append(Stage(name, "greeting", _greeting_rollout,
+                            {**c[name], "observer": observer, "model": model, "width": g["width"],
+                             "height": g["height"]},
                             rollout_seed,
                             f"tlfd rollout greeting --model stages/{model}/model --episodes {c[name]['episodes']} "
-                            f"{extra} --seed {rollout_seed} --width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]} "
-                            f"--out stages/{name}", upstream, estimate_s=6 * c[name]["episodes"]))
+                            f"{extra} --seed {rollout_seed} {size.format(**g)} --out stages/{name}", upstream,
+                            estimate_s=6 * c[name]["episodes"]))
     stages += [
         Stage("drqn_data", "drqn", _drqn_data, d, drqn_seed,
               f"tlfd generate greeting --max-prompts 2 --depth --episodes {d['sessions']} --participants "
@@ -146,12 +147,14 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
               + (f" --folds {c['drqn_loo']['folds']}" if c["drqn_loo"]["folds"] else "") + " --out stages/drqn_loo",
               ("drqn_data", "drqn_model"), estimate_s=60 * (c["drqn_loo"]["folds"] or d["participants"])),
         Stage("drqn_rollout", "drqn", _greeting_rollout,
-              {**c["drqn_rollout"], "observer": "drqn", "model": "drqn_model"}, rollout_seed,
+              {**c["drqn_rollout"], "observer": "drqn", "model": "drqn_model", "width": d["width"],
+               "height": d["height"]}, rollout_seed,
               f"tlfd rollout greeting --model stages/drqn_model/model --episodes {c['drqn_rollout']['episodes']} "
-              f"--seed {rollout_seed} --width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]} --out stages/drqn_rollout",
+              f"--seed {rollout_seed} {size.format(**d)} --out stages/drqn_rollout",
               ("drqn_model",), estimate_s=6 * c["drqn_rollout"]["episodes"]),
         Stage("tea_data", "tea", _tea_data, t, tea_seed,
               f"tlfd generate tea --order varied --episodes {t['episodes']} --seed {tea_seed} {size.format(**t)} "
+              + (f"--subtasks {t['subtasks']} " if t["subtasks"] != 7 else "") +
               "--out stages/tea_data/data", estimate_s=40 * t["episodes"]),
         Stage("tea_model", "tea", _tea_model, c["tea_model"], 0,
               "tlfd train tea --features --data stages/tea_data/data --out stages/tea_model/model",
@@ -175,9 +178,10 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
         Stage("greeting_itbn", "speed", _itbn, {**c["greeting_itbn"], "task": "greeting"}, 0,
               "tlfd train greeting --data stages/greeting_data/data --out stages/greeting_itbn/model",
               ("greeting_data",), estimate_s=10),
-        Stage("speed_generation", "speed", _speed_generation, c["speed_generation"], 0,
-              f"python benchmarks/generate_rate.py greeting --episodes {c['speed_generation']['greeting_episodes']} "
-              f"--width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]}"
+        Stage("speed_generation", "speed", _speed_generation,
+              {**c["speed_generation"], "greeting_size": [g["width"], g["height"]], "tea_size": [t["width"], t["height"]]},
+              0, f"python benchmarks/generate_rate.py greeting --episodes {c['speed_generation']['greeting_episodes']} "
+              f"{size.format(**g)}"
               + (f"; python benchmarks/generate_rate.py tea --episodes {c['speed_generation']['tea_episodes']} "
                  f"--width {t['width']} --height {t['height']}" if c["speed_generation"]["tea_episodes"] else ""),
               estimate_s=20 + 80 * c["speed_generation"]["tea_episodes"]),
@@ -189,9 +193,10 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
         stages.append(Stage("tea_itbn", "speed", _itbn, {**c["tea_itbn"], "task": "tea"}, 0,
                             "tlfd train tea --data stages/tea_data/data --out stages/tea_itbn/model",
                             ("tea_data",), estimate_s=10))
-    stages.append(Stage("speed_loop", "speed", _speed_loop, {**loop, "width": t["width"], "height": t["height"]}, 0,
-                        f"python benchmarks/loop_rate.py greeting --model stages/greeting_itbn/model --episodes "
-                        f"{loop['greeting_episodes']} --width {ROLLOUT_SIZE[0]} --height {ROLLOUT_SIZE[1]}"
+    stages.append(Stage("speed_loop", "speed", _speed_loop,
+                        {**loop, "greeting_size": [g["width"], g["height"]], "tea_size": [t["width"], t["height"]]},
+                        0, f"python benchmarks/loop_rate.py greeting --model stages/greeting_itbn/model --episodes "
+                        f"{loop['greeting_episodes']} {size.format(**g)}"
                         + (f"; python benchmarks/loop_rate.py tea --model stages/tea_itbn/model --episodes "
                            f"{loop['tea_episodes']} --no-render" if loop["tea_episodes"] else ""),
                         ("greeting_itbn",) + (("tea_itbn",) if loop["tea_episodes"] else ()),
@@ -246,7 +251,8 @@ def _tea_data(context: StageContext) -> dict[str, Any]:
 
     c = context.config
     metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, workers=context.workers,
-                         width=c["width"], height=c["height"], order="varied", demonstrators=c["demonstrators"])
+                         width=c["width"], height=c["height"], order="varied", demonstrators=c["demonstrators"],
+                         subtasks=c["subtasks"])
     return _dataset_summary(metas, "demonstrator")
 
 
@@ -278,8 +284,11 @@ def _greeting_reactive(context: StageContext) -> dict[str, Any]:
 def _itbn(context: StageContext) -> dict[str, Any]:
     from learning.train import train_model
 
+    from learning.policies.configuration_itbn import ItbnConfig
+
     task = context.config["task"]
-    model = train_model(task, _data(context, f"{task}_data"), context.folder / "model", report=context.report)
+    model = train_model(task, _data(context, f"{task}_data"), context.folder / "model",
+                        _config(ItbnConfig, context.config["itbn"], f"{task}_itbn.itbn"), report=context.report)
     return {"training": _training(model)}
 
 
@@ -300,7 +309,7 @@ def _greeting_rollout(context: StageContext) -> dict[str, Any]:
     observer_model = _model(context, "greeting_model") if c["observer"] == "reactive" else None
     info = rollout("greeting", _model(context, c["model"]), c["episodes"], context.folder, seed=context.seed,
                    workers=context.workers, observer=observer, observer_model=observer_model,
-                   width=ROLLOUT_SIZE[0], height=ROLLOUT_SIZE[1], report=context.report)
+                   width=c["width"], height=c["height"], report=context.report)
     timing = read_json_object(context.folder / "timing.json", UserError)
     return {"policy": info["policy"], "observer": info["observer"], "aggregated": info["aggregated"],
             "table_i": info["table_i"], "eval_s": timing["eval_s"]}
@@ -333,7 +342,8 @@ def _tea_model(context: StageContext) -> dict[str, Any]:
     from learning.policies.factory import policy_class
 
     model = train_model("tea", _data(context, "tea_data"), context.folder / "model",
-                        policy_class("maxent").default_config(), report=context.report, policy="maxent",
+                        _config(type(policy_class("maxent").default_config()), context.config["maxent"],
+                                "tea_model.maxent"), report=context.report, policy="maxent",
                         features=True,
                         features_config=_config(ItrConfig, context.config["features"], "tea_model.features"))
     features = read_json_object(model / "features" / "features.json", UserError)
@@ -402,13 +412,12 @@ def _speed_generation(context: StageContext) -> dict[str, Any]:
 
     rate = benchmark("generate_rate")
     c = context.config
-    sizes = {"greeting": ROLLOUT_SIZE, "tea": (112, 112)}
     results = {}
     for task in ("greeting", "tea"):
         episodes = c[f"{task}_episodes"]
         if not episodes:
             continue
-        fps, (width, height) = get_task(task).fps, sizes[task]
+        fps, (width, height) = get_task(task).fps, c[f"{task}_size"]
         before, cpu_before = rate.raw_frame_rate(task, fps, width, height, c["raw_seconds"])
         per_minute, frames_per_s, realtime, frames_per_cpu_s = rate.generation_rate(task, episodes, fps, width,
                                                                                     height, 1)
@@ -447,8 +456,8 @@ def _speed_loop(context: StageContext) -> dict[str, Any]:
     rate = benchmark("loop_rate")
     c = context.config
     results = {}
-    plans = [("greeting", "greeting_itbn", c["greeting_episodes"], ROLLOUT_SIZE, True),
-             ("tea", "tea_itbn", c["tea_episodes"], (c["width"], c["height"]), False)]
+    plans = [("greeting", "greeting_itbn", c["greeting_episodes"], c["greeting_size"], True),
+             ("tea", "tea_itbn", c["tea_episodes"], c["tea_size"], False)]
     for task, model, episodes, (width, height), render in plans:
         if not episodes:
             continue

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from execution.reproduce.published import DRQN, MSS, PUBLISHED, TRLFD, response_id
-from execution.reproduce.stages import Stage, StageRecord
+from execution.reproduce.stages import Stage, StageRecord, code_version, with_upstream
 from formats.atomic import write_json_atomic, write_text_atomic
 
 RESULTS_FORMAT = "tlfd-reproduce-results"
@@ -63,8 +63,10 @@ def _figure(figure_id: str, section: str, stage: StageRecord, figure: str, ours:
     if entry is not None:
         row.update({"paper": entry["paper"], "paper_figure": entry["figure"], "published": entry["published"],
                     "published_source": entry["source"], "bound": entry.get("bound")})
+        row["published_text"] = ("over " if entry.get("bound") == "over" else "") + pct(entry["published"])
         if ours is not None:
             row["difference"] = ours - entry["published"]
+            row["difference_text"] = f"{100 * row['difference']:+.1f} points"
     return row
 
 
@@ -239,23 +241,25 @@ FIGURES_BY_SECTION: dict[str, Callable[[dict[str, StageRecord]], list[dict[str, 
     "greeting": greeting_figures, "drqn": drqn_figures, "tea": tea_figures, "speed": speed_figures}
 
 
-def collect(records: dict[str, StageRecord], stages: Sequence[Stage], counts: str, changed: dict[str, Any],
-            wall_s: float, ran: Sequence[str], argv: Sequence[str]) -> dict[str, Any]:
-    """``results.json``: every figure the finished stages give, the stages, the machine and the run."""
-    figures = [f for section in FIGURES_BY_SECTION.values() for f in section(records)]
+def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: Sequence[str], counts: str,
+            changed: dict[str, Any], wall_s: float, ran: Sequence[str], argv: Sequence[str]) -> dict[str, Any]:
+    """``results.json``: every figure that the finished stages of ``sections`` give (``stages``: those
+    sections' stages and their upstream ones), the stages, the machine and the run."""
+    figures = [f for name, section in FIGURES_BY_SECTION.items() if name in sections for f in section(records)]
     for f in figures:
         for key in ("ours", "difference", "raw_limit", "ratio"):
             if key in f and f[key] is not None and not math.isfinite(f[key]):
                 raise ValueError(f"figure {f['id']}: {key} is not a finite number ({f[key]})")
-    sections = {s.section for s in stages}
     return {
         "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "command": "tlfd reproduce " + " ".join(argv),
+        "code_version": code_version(),
         "counts": counts, "changed_counts": changed, "machine": machine(), "wall_s": wall_s,
         "stages_run": list(ran),
         "stages": {name: {"section": r.section, "key": r.key, "wall_s": r.wall_s, "command": r.command,
                           "config": r.config, "seed": r.seed} for name, r in records.items()},
-        "sections": {name: {"paper": SECTION_PAPERS[name], "complete": all(s.name in records for s in stages
-                                                                            if s.section == name)}
+        "sections": {name: {"paper": SECTION_PAPERS[name],
+                            "complete": all(s.name in records for s in with_upstream(stages, [
+                                t.name for t in stages if t.section == name]))}
                      for name in SECTION_PAPERS if name in sections},
         "figures": figures,
         "not_wired": [{"section": section, "figure": text} for section, text in NOT_WIRED if section in sections],
@@ -266,14 +270,6 @@ def collect(records: dict[str, StageRecord], stages: Sequence[Stage], counts: st
 # REPORT.md
 
 
-def _value(figure: dict[str, Any], key: str) -> str:
-    value = figure[key]
-    if figure["unit"] == "fraction":
-        return f"{'+' if key == 'difference' and value > 0 else ''}{100 * value:.1f}" + ("%" if key != "difference"
-                                                                                          else " points")
-    return f"{value:.3g}"
-
-
 def _table(figures: list[dict[str, Any]]) -> list[str]:
     published = [f for f in figures if "published" in f]
     measured = [f for f in figures if "published" not in f and "raw_limit" not in f]
@@ -282,9 +278,8 @@ def _table(figures: list[dict[str, Any]]) -> list[str]:
     if published:
         lines += ["| figure | published | ours | difference | stage |", "|---|---|---|---|---|"]
         for f in published:
-            bound = "over " if f.get("bound") == "over" else ""
-            lines.append(f"| {f['figure']} | {bound}{100 * f['published']:.2f}% ({f['published_source']}) | "
-                         f"{f['ours_text']} | {_value(f, 'difference')} | {f['stage']} |")
+            lines.append(f"| {f['figure']} | {f['published_text']} ({f['published_source']}) | "
+                         f"{f['ours_text']} | {f['difference_text']} | {f['stage']} |")
         lines.append("")
     if measured:
         lines += ["Measured here, with no published counterpart:", "", "| figure | ours | stage |", "|---|---|---|"]
@@ -321,14 +316,14 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
             continue
         lines += [f"## {paper}", ""]
         own = [f for f in figures if f["section"] == section]
-        missing = [s.name for s in stages if s.section == section and s.name not in records]
+        needed = with_upstream(stages, [s.name for s in stages if s.section == section])
+        missing = [s.name for s in needed if s.name not in records]
         if own:
             lines += _table(own)
         if missing:
             lines += [f"Not run in this output folder: {', '.join(missing)} (`tlfd reproduce --only {section}`).", ""]
-        used = [name for name in dict.fromkeys(f["stage"] for f in own)]
-        used += [s.name for s in stages if s.section == section and s.name in records and s.name not in used]
-        lines += ["Stages, their commands and data:", ""]
+        used = [s.name for s in needed if s.name in records]
+        lines += ["Stages, their commands (paths relative to the output folder) and data:", ""]
         for name in used:
             record = records[name]
             lines.append(f"- `{name}` ({record.wall_s:.1f} s): `{by_stage[name].command}`; data "

@@ -55,14 +55,20 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
     with output_lock(out):
         records = run_stages(chosen, out, workers=workers, progress=progress, report=report)
         ran = [name for name, r in records.items() if r.ran]
+        # Sections an earlier invocation finished into the same folder, with today's code, are reported too.
+        earlier = run_stages(stages, out, cached_only=True)
+        reported = [s for s in SECTIONS if s in sections or all(t.name in earlier for t in stages if t.section == s)]
+        records = {**earlier, **records}
         write_json_atomic(out / "run.json", {"ran": ran, "cached": [n for n, r in records.items() if not r.ran]})
         wall = time.perf_counter() - began
-        changed = changed_counts({s.name: configs[s.name] for s in chosen})
-        results = collect(records, chosen, counts, changed, wall, ran, argv)
+        shown = with_upstream(stages, [s.name for s in stages if s.section in reported])
+        records = {s.name: records[s.name] for s in shown if s.name in records}
+        changed = changed_counts({s.name: configs[s.name] for s in shown})
+        results = collect(records, shown, reported, counts, changed, wall, ran, argv)
         plots = draw_plots(out, records, results["figures"])
         results["plots"] = plots
         write_results(out, results)
-        write_report(out, results, chosen, records, plots)
+        write_report(out, results, shown, records, plots)
     report(f"reproduce: {len(ran)} stage(s) run, {len(records) - len(ran)} cached, {wall:.1f} s; "
            f"report: {out / 'REPORT.md'}")
     return results

@@ -121,9 +121,11 @@ def with_upstream(stages: Sequence[Stage], names: Sequence[str]) -> list[Stage]:
 
 
 def run_stages(stages: Sequence[Stage], out: Path, workers: int = 1, progress: bool = True,
-               report: Callable[[str], None] = print, code: str | None = None) -> dict[str, StageRecord]:
+               report: Callable[[str], None] = print, code: str | None = None,
+               cached_only: bool = False) -> dict[str, StageRecord]:
     """Run every stage of ``stages`` (upstream before downstream) whose ``stage.json`` is missing or
-    holds another key; returns every stage's record."""
+    holds another key; returns every stage's record. ``cached_only`` runs nothing and returns the
+    records of the stages already finished with the right key."""
     code = code or code_version()
     keys: dict[str, str] = {}
     records: dict[str, StageRecord] = {}
@@ -138,6 +140,9 @@ def run_stages(stages: Sequence[Stage], out: Path, workers: int = 1, progress: b
         cached = previous is not None and previous.get("key") == keys[stage.name]
         estimate = float(previous["wall_s"]) if previous is not None else stage.estimate_s
         plan.append((stage, folder, previous if cached else None, estimate))
+    if cached_only:
+        return {stage.name: _record(stage, folder, cached, ran=False)
+                for stage, folder, cached, _ in plan if cached is not None}
     remaining = sum(estimate for _, _, cached, estimate in plan if cached is None)
     bar = tqdm(total=len(plan), unit="stage", desc="reproduce", disable=not progress)
     try:

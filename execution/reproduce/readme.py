@@ -1,0 +1,121 @@
+"""The README's results table, written from a ``tlfd reproduce`` run's ``results.json``.
+
+    python -m execution.reproduce.readme RESULTS_JSON [--readme README.md]
+    python -m execution.reproduce.readme --check README.md
+
+The table goes between the two markers below in the README (the rest of the file is kept), and
+names the ``results.json`` it came from; every cell is a string that ``results.json`` holds
+(``figure``, ``published_text``, ``ours_text``, ``difference_text``), so :func:`check_table` can
+verify that every number in the table appears in that file. A ``results.json`` whose code version
+is not the checkout's is refused: its numbers predate a change that could move them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+from formats.atomic import write_text_atomic
+from formats.errors import UserError
+from formats.jsonfile import read_json_object
+
+BEGIN = "<!-- tlfd-reproduce-results: begin -->"
+END = "<!-- tlfd-reproduce-results: end -->"
+SOURCE = re.compile(r"^From `([^`]+)`")
+NUMBER = re.compile(r"[-+]?\d+(?:[.,]\d+)*")
+
+
+def read_results(path: Path) -> dict[str, Any]:
+    results = read_json_object(path, UserError)
+    if results.get("format") != "tlfd-reproduce-results" or "figures" not in results:
+        raise UserError(f"{path}: not a tlfd reproduce results.json (no format 'tlfd-reproduce-results')")
+    return results
+
+
+def results_table(results: dict[str, Any], source: str) -> str:
+    """The markdown table of every figure of ``results`` (published ones with their difference)."""
+    m = results["machine"]
+    lines = [f"From `{source}` (`{results['command']}`; counts: {results['counts']}; {m['cores']} cores, "
+             f"{m['cpu']}, GPU: {m['gpu']}).", "",
+             "| id | figure | published | ours | difference |", "|---|---|---|---|---|"]
+    for f in results["figures"]:
+        published = f.get("published_text", "not published")
+        difference = f.get("difference_text", "not comparable")
+        lines.append(f"| {f['id']} | {f['figure']} | {published} | {f['ours_text']} | {difference} |")
+    return "\n".join(lines)
+
+
+def write_readme_table(results_path: Path, readme: Path) -> Path:
+    """Replace what lies between the README's markers by the table of ``results_path``."""
+    from execution.reproduce.stages import code_version
+
+    results = read_results(results_path)
+    if results.get("code_version") != code_version():
+        raise UserError(f"{results_path}: made by another code version than this checkout's; its numbers may "
+                        "predate a change that moves them (run tlfd reproduce again)")
+    text = readme.read_text()
+    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
+        raise UserError(f"{readme}: expected one {BEGIN} line before one {END} line")
+    head, rest = text.split(BEGIN)
+    _, tail = rest.split(END)
+    return write_text_atomic(readme, f"{head}{BEGIN}\n{results_table(results, str(results_path))}\n{END}{tail}")
+
+
+def check_table(readme: Path) -> list[str]:
+    """Every number of each row of the README's table that its ``results.json`` does not hold for
+    that figure, one problem a line (none: the table is the file's)."""
+    text = readme.read_text()
+    if BEGIN not in text or END not in text:
+        return [f"{readme}: no {BEGIN} ... {END} block"]
+    block = text.split(BEGIN, 1)[1].split(END, 1)[0].strip().splitlines()
+    if not block:
+        return []
+    source = SOURCE.match(block[0])
+    if source is None:
+        return [f"{readme}: the table does not name its results.json"]
+    path = Path(source.group(1))
+    if not path.is_absolute():
+        path = readme.parent / path
+    results = read_results(path)
+    figures = {f["id"]: f for f in results["figures"]}
+    problems = []
+    for line in block[4:]:
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        figure = figures.get(cells[0])
+        if figure is None:
+            problems.append(f"{cells[0]}: no such figure in {path}")
+            continue
+        held = set(NUMBER.findall(" ".join(str(v) for v in figure.values() if isinstance(v, str))))
+        held |= {n.lstrip("+") for n in held}
+        for number in NUMBER.findall(" | ".join(cells[1:])):
+            if number.lstrip("+") not in held:
+                problems.append(f"{cells[0]}: {number} is not in {path}")
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m execution.reproduce.readme", description=__doc__.splitlines()[0])
+    parser.add_argument("results", type=Path, nargs="?", help="a results.json written by tlfd reproduce")
+    parser.add_argument("--readme", type=Path, default=Path("README.md"), help="the README to write into")
+    parser.add_argument("--check", type=Path, metavar="README", help="check a README's table against its results.json")
+    args = parser.parse_args(argv)
+    try:
+        if args.check is not None:
+            problems = check_table(args.check)
+            print("\n".join(problems) or f"{args.check}: every number of the table is in its results.json")
+            return 1 if problems else 0
+        if args.results is None:
+            parser.error("give a RESULTS_JSON, or --check README")
+        write_readme_table(args.results, args.readme)
+        print(f"{args.readme}: table written from {args.results}")
+        return 0
+    except UserError as error:
+        print(f"readme: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,180 @@
+"""``tlfd reproduce``: the stage engine's caching, one section end to end on a tiny configuration,
+the README table generator, and bad arguments refused in one line."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from execution.cli import main
+from execution.reproduce import readme
+from execution.reproduce.stages import STAGE_FILE, Stage, code_version, run_stages
+
+# The speed section on a tiny greeting dataset: 6 sessions of 2 participants at 64x48, one
+# generated and one rolled-out episode for the rates, 0.5 s for each raw limit.
+TINY_SPEED = {
+    "greeting_data": {"sessions": 6, "participants": 2, "width": 64, "height": 48},
+    "speed_generation": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 0.5},
+    "speed_latency": {"sessions": 2},
+    "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 0.5},
+}
+PLACEHOLDERS = re.compile(r"\bTODO\b|\bnan\b|\bNone\b|\|\s*\|", re.IGNORECASE)
+
+
+# ---------------------------------------------------------------------------------------------
+# The engine, on cheap real stages: each writes a file and returns a number from its upstream.
+
+
+def _count_stage(context):
+    """A stage that adds its config's ``add`` to its upstream's value and writes it to a file."""
+    before = sum(r.results["value"] for r in context.upstream.values())
+    assert not any(context.folder.iterdir()), "a stage starts from an empty folder"
+    if context.config.get("fail"):
+        (context.folder / "partial.txt").write_text("half")
+        raise RuntimeError("interrupted")
+    value = before + context.config["add"]
+    (context.folder / "value.txt").write_text(str(value))
+    return {"value": value}
+
+
+def _chain(adds: dict[str, int], fail: str | None = None) -> list[Stage]:
+    names = list(adds)
+    return [Stage(name, "test", _count_stage, {"add": adds[name], "fail": name == fail}, 0, f"count {name}",
+                  tuple(names[:i][-1:])) for i, name in enumerate(names)]
+
+
+def test_a_rerun_runs_no_stage_and_a_changed_config_reruns_that_stage_and_those_after(tmp_path):
+    first = run_stages(_chain({"a": 1, "b": 2, "c": 3}), tmp_path, progress=False, report=lambda line: None)
+    assert [r.ran for r in first.values()] == [True, True, True] and first["c"].results == {"value": 6}
+    mtimes = {n: (tmp_path / "stages" / n / STAGE_FILE).stat().st_mtime_ns for n in "abc"}
+    again = run_stages(_chain({"a": 1, "b": 2, "c": 3}), tmp_path, progress=False, report=lambda line: None)
+    assert not any(r.ran for r in again.values()) and again["c"].results == {"value": 6}
+    assert {n: (tmp_path / "stages" / n / STAGE_FILE).stat().st_mtime_ns for n in "abc"} == mtimes
+    changed = run_stages(_chain({"a": 1, "b": 5, "c": 3}), tmp_path, progress=False, report=lambda line: None)
+    assert {n: r.ran for n, r in changed.items()} == {"a": False, "b": True, "c": True}
+    assert changed["c"].results == {"value": 9}
+    # Another code version is another key for every stage.
+    other = run_stages(_chain({"a": 1, "b": 5, "c": 3}), tmp_path, progress=False, report=lambda line: None,
+                       code="another")
+    assert all(r.ran for r in other.values())
+
+
+def test_an_interrupted_stage_is_run_again_from_an_empty_folder(tmp_path):
+    with pytest.raises(RuntimeError):
+        run_stages(_chain({"a": 1, "b": 2}, fail="b"), tmp_path, progress=False, report=lambda line: None)
+    assert (tmp_path / "stages" / "b" / "partial.txt").is_file()
+    assert not (tmp_path / "stages" / "b" / STAGE_FILE).exists()
+    # The same stages, now able to finish: a is cached, b is run again in a clean folder.
+    done = run_stages(_chain({"a": 1, "b": 2}), tmp_path, progress=False, report=lambda line: None)
+    assert {n: r.ran for n, r in done.items()} == {"a": False, "b": True}
+    assert sorted(p.name for p in (tmp_path / "stages" / "b").iterdir()) == [STAGE_FILE, "value.txt"]
+
+
+def test_the_code_version_changes_with_any_source_file_committed_or_not(tmp_path):
+    for package in ("sim", "learning", "execution", "formats"):
+        (tmp_path / package).mkdir()
+        (tmp_path / package / "m.py").write_text("x = 1\n")
+    before = code_version(tmp_path)
+    (tmp_path / "learning" / "__pycache__").mkdir()
+    (tmp_path / "learning" / "__pycache__" / "m.pyc").write_bytes(b"cache")
+    assert code_version(tmp_path) == before
+    (tmp_path / "formats" / "m.py").write_text("x = 2\n")
+    assert code_version(tmp_path) != before
+
+
+# ---------------------------------------------------------------------------------------------
+# The speed section end to end (real generation, training, rollouts and benchmarks), tiny.
+
+
+@pytest.fixture(scope="module")
+def speed_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reproduce")
+    config = root / "tiny.json"
+    config.write_text(json.dumps(TINY_SPEED))
+    out = root / "out"
+    assert main(["reproduce", "--out", str(out), "--only", "speed", "--config", str(config), "--workers", "1"]) == 0
+    return root, out, config
+
+
+def _ran(out: Path) -> list[str]:
+    return json.loads((out / "run.json").read_text())["ran"]
+
+
+def test_only_speed_writes_a_report_with_the_section_and_no_placeholder(speed_run):
+    _, out, _ = speed_run
+    assert _ran(out) == ["greeting_data", "greeting_itbn", "speed_generation", "speed_latency", "speed_loop"]
+    report = (out / "REPORT.md").read_text()
+    assert "## Speed (this stack)" in report and "Machine: " in report and "Wall time" in report
+    # The smaller counts are stated.
+    assert "greeting_data: sessions 108 -> 6" in report
+    assert not PLACEHOLDERS.search(report), PLACEHOLDERS.search(report)
+    results = json.loads((out / "results.json").read_text())
+    ids = {f["id"] for f in results["figures"]}
+    assert {"speed.generation.greeting", "speed.latency.fast", "speed.latency.pgmpy", "speed.loop.greeting"} <= ids
+    for figure in results["figures"]:
+        assert math.isfinite(figure["ours"]) and math.isfinite(figure["raw_limit"]) and figure["raw_limit"] > 0
+        assert figure["ours_text"] in report
+    assert results["sections"] == {"speed": {"paper": "Speed (this stack)", "complete": True}}
+
+
+def test_a_rerun_runs_nothing_and_a_changed_stage_config_reruns_it_and_those_after_it(speed_run):
+    root, out, config = speed_run
+    mtimes = {p.parent.name: p.stat().st_mtime_ns for p in (out / "stages").glob(f"*/{STAGE_FILE}")}
+    assert main(["reproduce", "--out", str(out), "--only", "speed", "--config", str(config)]) == 0
+    assert _ran(out) == []
+    assert {p.parent.name: p.stat().st_mtime_ns for p in (out / "stages").glob(f"*/{STAGE_FILE}")} == mtimes
+    changed = root / "changed.json"
+    changed.write_text(json.dumps({**TINY_SPEED, "greeting_itbn": {"itbn": {"estimator": "bdeu"}}}))
+    assert main(["reproduce", "--out", str(out), "--only", "speed", "--config", str(changed)]) == 0
+    assert _ran(out) == ["greeting_itbn", "speed_latency", "speed_loop"]
+    after = {p.parent.name: p.stat().st_mtime_ns for p in (out / "stages").glob(f"*/{STAGE_FILE}")}
+    assert after["greeting_data"] == mtimes["greeting_data"]
+    assert after["speed_generation"] == mtimes["speed_generation"]
+
+
+def test_the_readme_table_holds_only_numbers_of_the_results_json_it_names(speed_run, tmp_path):
+    _, out, _ = speed_run
+    page = tmp_path / "README.md"
+    page.write_text(f"# title\n\n{readme.BEGIN}\n{readme.END}\n\nafter\n")
+    assert readme.main([str(out / "results.json"), "--readme", str(page)]) == 0
+    text = page.read_text()
+    assert text.startswith("# title\n") and text.endswith("\nafter\n")
+    rows = [line for line in text.splitlines() if line.startswith("| speed.")]
+    assert len(rows) == len(json.loads((out / "results.json").read_text())["figures"])
+    assert readme.check_table(page) == []
+    # A number typed in by hand is caught.
+    cells = rows[0].split("|")
+    cells[4] = " 99.9 typed in "
+    page.write_text(text.replace(rows[0], "|".join(cells), 1))
+    assert any("99.9" in problem for problem in readme.check_table(page))
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad arguments: one line, exit 2.
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_an_unknown_section_is_a_one_line_error(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "o"), "--only", "nosuch"]) == 2
+    assert "nosuch" in _one_line_error(capsys)
+
+
+@pytest.mark.parametrize("content, expected", [
+    (None, "tiny.json"), ("{not json", "tiny.json"), ('{"nosuch_stage": {}}', "nosuch_stage"),
+    ('{"greeting_data": {"sessions": "six"}}', "sessions"), ('{"greeting_data": {"colour": 1}}', "colour")])
+def test_an_unreadable_or_wrong_config_is_a_one_line_error(tmp_path, capsys, content, expected):
+    config = tmp_path / "tiny.json"
+    if content is not None:
+        config.write_text(content)
+    assert main(["reproduce", "--out", str(tmp_path / "o"), "--only", "speed", "--config", str(config)]) == 2
+    assert expected in _one_line_error(capsys)
+    assert not (tmp_path / "o" / "stages").exists()
