@@ -33,9 +33,9 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from execution.reproduce.run import reproduce
 
-    argv = [f"--out {args.out}"] + (["--quick"] if args.quick else []) + \
-        ([f"--only {' '.join(args.only)}"] if args.only else []) + [f"--seed {args.seed}", f"--workers {args.workers}"] + \
-        ([f"--config {args.config}"] if args.config else [])
+    argv = [f"--out {args.out}"] + (["--quick"] if args.quick else []) \
+        + ([f"--only {' '.join(args.only)}"] if args.only else []) \
+        + [f"--seed {args.seed}", f"--workers {args.workers}"] + ([f"--config {args.config}"] if args.config else [])
     reproduce(args.out, quick=args.quick, only=args.only, seed=args.seed, workers=args.workers,
               config_path=args.config, argv=argv)
     return 0

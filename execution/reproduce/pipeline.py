@@ -63,13 +63,13 @@ FULL: dict[str, dict[str, Any]] = {
 QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "greeting_data": {"sessions": 48},
     "greeting_model": {"itbn": {}, "srl": {"epochs": 6}},
-    "greeting_rollout_oracle": {"episodes": 16},
-    "greeting_rollout_learned": {"episodes": 16},
-    "greeting_rollout_reactive": {"episodes": 16},
+    "greeting_rollout_oracle": {"episodes": 12},
+    "greeting_rollout_learned": {"episodes": 12},
+    "greeting_rollout_reactive": {"episodes": 12},
     "drqn_data": {"sessions": 48, "participants": 6},
     "drqn_model": {"drqn": {"epochs": 2}},
     "drqn_loo": {"folds": 3},
-    "drqn_rollout": {"episodes": 16},
+    "drqn_rollout": {"episodes": 12},
     "tea_data": {"episodes": 8},
     "tea_model": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20}},
     "tea_experiments": {"draws": 1},
@@ -118,7 +118,8 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
               "--data stages/greeting_data/data --out stages/greeting_evaluate", ("greeting_data", "greeting_model"),
               estimate_s=60),
         Stage("greeting_reactive", "greeting", _greeting_reactive, c["greeting_reactive"], 0,
-              "tlfd train greeting --policy reactive --data stages/greeting_data/data --out stages/greeting_reactive/model",
+              "tlfd train greeting --policy reactive --data stages/greeting_data/data "
+              "--out stages/greeting_reactive/model",
               ("greeting_data",), estimate_s=10),
     ]
     for observer, model in (("oracle", "greeting_model"), ("learned", "greeting_model"),
@@ -179,7 +180,8 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
               "tlfd train greeting --data stages/greeting_data/data --out stages/greeting_itbn/model",
               ("greeting_data",), estimate_s=10),
         Stage("speed_generation", "speed", _speed_generation,
-              {**c["speed_generation"], "greeting_size": [g["width"], g["height"]], "tea_size": [t["width"], t["height"]]},
+              {**c["speed_generation"], "greeting_size": [g["width"], g["height"]],
+               "tea_size": [t["width"], t["height"]]},
               0, f"python benchmarks/generate_rate.py greeting --episodes {c['speed_generation']['greeting_episodes']} "
               f"{size.format(**g)}"
               + (f"; python benchmarks/generate_rate.py tea --episodes {c['speed_generation']['tea_episodes']} "

@@ -63,12 +63,11 @@ def _published() -> dict[str, dict[str, Any]]:
                                   "published": 1.0, "source": "section IV-C 1 (100% from 15 demonstrations)"},
         "mss.fig4b.spatial.30": {"paper": MSS, "figure": "Fig. 4b: 30 spatial features, 30 demonstrations",
                                  "published": 1.0, "source": "section IV-C 1 (100% needs 30 demonstrations)"},
-        "mss.fig4a.temporal.5": {"paper": MSS, "figure": "Fig. 4a: 5 temporal features, 5 demonstrations",
-                                 "published": 0.6, "source": "section IV-C 1 (5 features reach 60% with 5 demonstrations)"},
         "mss.fig5.maxent.15": {"paper": MSS, "figure": "Fig. 5: max-entropy policy, 15 demonstrations",
                                "published": 1.0, "source": "section IV-C 2 (100% from 15 samples)"},
-        "mss.fig5.bc.48": {"paper": MSS, "figure": "Fig. 5: behaviour cloning, 48 demonstrations", "published": 1.0,
-                           "source": "section IV-C 2 (BC needs all 48 samples for 100%)"},
+        # Ours at its largest count, every training demonstration (the paper: all 48 samples).
+        "mss.fig5.bc.all": {"paper": MSS, "figure": "Fig. 5: behaviour cloning, every demonstration", "published": 1.0,
+                            "source": "section IV-C 2 (BC needs all 48 samples for 100%)"},
     }
     for loss, value in zip(("0%", "10%", "20%", "30%", "40%"), (1.0, 1.0, 0.92, 0.75, 0.75)):
         table[f"mss.table_i.{loss}"] = {"paper": MSS, "figure": f"Table I: {loss} of each segment's frames lost",

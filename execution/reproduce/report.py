@@ -222,7 +222,8 @@ def speed_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
                                    f"ITBN decision latency, {backend}, median of {r[backend]['decisions']} decisions",
                                    r[backend]["median_ms"], f"{r[backend]['median_ms']:.3f} ms "
                                    f"(p99 {r[backend]['p99_ms']:.3f} ms)", unit="ms") |
-                           {"raw_limit": r["window_period_ms"], "ratio": r[backend]["median_ms"] / r["window_period_ms"],
+                           {"raw_limit": r["window_period_ms"],
+                            "ratio": r[backend]["median_ms"] / r["window_period_ms"],
                             "raw_text": f"{r['window_period_ms']:.0f} ms between windows"})
     loop = records.get("speed_loop")
     if loop is not None:
@@ -233,7 +234,8 @@ def speed_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
                                    r["realtime_factor"], f"{r['realtime_factor']:.2f} simulated s per wall s",
                                    unit="x") |
                            {"raw_limit": r["raw_realtime_factor"], "ratio": r["ratio"],
-                            "raw_text": f"{r['raw_realtime_factor']:.2f} raw physics" + ("+render" if r["render"] else "")})
+                            "raw_text": f"{r['raw_realtime_factor']:.2f} raw physics"
+                                        + ("+render" if r["render"] else "")})
     return figures
 
 
@@ -322,6 +324,9 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
             lines += _table(own)
         if missing:
             lines += [f"Not run in this output folder: {', '.join(missing)} (`tlfd reproduce --only {section}`).", ""]
+        if section == "greeting" and "drqn_rollout" not in records:
+            lines += ["Table I's DR-LfD column comes from the drqn section's `drqn_rollout` (same participants), "
+                      "not run in this output folder (`tlfd reproduce --only greeting drqn`).", ""]
         used = [s.name for s in needed if s.name in records]
         lines += ["Stages, their commands (paths relative to the output folder) and data:", ""]
         for name in used:
@@ -414,11 +419,13 @@ def _table_i_plot(plt, folder: Path, table: list[dict[str, Any]]) -> str:
     width = 0.8 / len(series)
     figure, axis = plt.subplots(figsize=(max(6.0, 1.1 * len(rows) + 2), 4))
     for k, (name, values) in enumerate(sorted(series.items())):
-        axis.bar(x + k * width - 0.4 + width / 2, [100 * values.get(r, float("nan")) for r in rows], width, label=name)
+        heights = [100 * values[r] if r in values else float("nan") for r in rows]
+        bars = axis.bar(x + k * width - 0.4 + width / 2, heights, width, label=name)
+        axis.bar_label(bars, labels=["" if math.isnan(h) else f"{h:.0f}" for h in heights], fontsize=6)
     axis.set_xticks(x, rows, rotation=30, ha="right")
-    axis.set_ylim(0, 105)
+    axis.set_ylim(0, 110)
     axis.set_ylabel("successful interventions (%)")
-    axis.set_title("TR-LfD Table I by response (a missing bar: no episode of that response)")
+    axis.set_title("TR-LfD Table I by response (no bar: no episode)")
     axis.legend(fontsize=7)
     return _save(plt, figure, folder / "trlfd_table_i.png")
 

@@ -195,7 +195,8 @@ def check_config_overrides(overrides: Any, defaults: dict[str, dict[str, Any]], 
                                 f"(known: {', '.join(sorted(defaults[name]))})")
             default = defaults[name][field_name]
             if not _same_kind(default, value):
-                raise UserError(f"{source}: stage {name!r}: field {field_name!r} must be like {default!r}, got {value!r}")
+                raise UserError(f"{source}: stage {name!r}: field {field_name!r} must be like {default!r}, "
+                                f"got {value!r}")
 
 
 def _same_kind(default: Any, value: Any) -> bool:

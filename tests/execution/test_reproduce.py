@@ -178,3 +178,8 @@ def test_an_unreadable_or_wrong_config_is_a_one_line_error(tmp_path, capsys, con
     assert main(["reproduce", "--out", str(tmp_path / "o"), "--only", "speed", "--config", str(config)]) == 2
     assert expected in _one_line_error(capsys)
     assert not (tmp_path / "o" / "stages").exists()
+
+
+def test_the_readmes_own_results_table_holds_only_numbers_of_its_results_json():
+    # Empty until a full run's results.json is committed and the table written from it.
+    assert readme.check_table(Path(__file__).resolve().parents[2] / "README.md") == []
