@@ -83,6 +83,28 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
 }
 
 
+def _config_classes() -> dict[tuple[str, str], Any]:
+    """The configuration dataclass behind each nested config field (its fields override the defaults)."""
+    from learning.perception.configuration_itr import ItrConfig
+    from learning.perception.configuration_srl import SrlConfig
+    from learning.policies.configuration_drqn import DrqnConfig
+    from learning.policies.configuration_gti import GtiConfig
+    from learning.policies.configuration_itbn import ItbnConfig
+    from learning.policies.configuration_maxent import FeaturePolicyConfig
+
+    return {("greeting_model", "itbn"): ItbnConfig, ("greeting_model", "srl"): SrlConfig,
+            ("greeting_itbn", "itbn"): ItbnConfig, ("tea_itbn", "itbn"): ItbnConfig,
+            ("drqn_model", "drqn"): DrqnConfig, ("tea_model", "features"): ItrConfig,
+            ("tea_model", "maxent"): FeaturePolicyConfig, ("tea_gti", "features"): ItrConfig,
+            ("tea_gti", "gti"): GtiConfig}
+
+
+def check_nested_configs(configs: dict[str, dict[str, Any]]) -> None:
+    """Build every nested configuration once, so that a bad field is refused before any stage runs."""
+    for (stage, name), cls in _config_classes().items():
+        _config(cls, configs[stage][name], f"{stage}.{name}")
+
+
 def derived_seed(seed: int, purpose: str) -> int:
     """A seed of its own for each purpose (datasets, rollouts), from ``--seed``: the greeting
     rollouts' participants differ from every dataset's and are shared by every greeting policy."""
@@ -95,6 +117,7 @@ def stage_configs(quick: bool, overrides: dict[str, dict[str, Any]] | None = Non
     for changes in ([QUICK_CHANGES] if quick else []) + ([overrides] if overrides else []):
         for name, fields in changes.items():
             configs[name].update(copy.deepcopy(fields))
+    check_nested_configs(configs)
     return configs
 
 

@@ -22,7 +22,7 @@ TINY_SPEED = {
     "speed_latency": {"sessions": 2},
     "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 0.5},
 }
-PLACEHOLDERS = re.compile(r"\bTODO\b|\bnan\b|\bNone\b|\|\s*\|", re.IGNORECASE)
+PLACEHOLDERS = re.compile(r"\bTODO\b|\bnan\b|\bNaN\b|\bNone\b|\|[ \t]*\|")  # an empty cell: two bars on a line
 
 
 # ---------------------------------------------------------------------------------------------
@@ -170,7 +170,8 @@ def test_an_unknown_section_is_a_one_line_error(tmp_path, capsys):
 
 @pytest.mark.parametrize("content, expected", [
     (None, "tiny.json"), ("{not json", "tiny.json"), ('{"nosuch_stage": {}}', "nosuch_stage"),
-    ('{"greeting_data": {"sessions": "six"}}', "sessions"), ('{"greeting_data": {"colour": 1}}', "colour")])
+    ('{"greeting_data": {"sessions": "six"}}', "sessions"), ('{"greeting_data": {"colour": 1}}', "colour"),
+    ('{"greeting_itbn": {"itbn": {"estimator": 3}}}', "estimator")])
 def test_an_unreadable_or_wrong_config_is_a_one_line_error(tmp_path, capsys, content, expected):
     config = tmp_path / "tiny.json"
     if content is not None:
