@@ -66,7 +66,7 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "greeting_rollout_oracle": {"episodes": 12},
     "greeting_rollout_learned": {"episodes": 12},
     "greeting_rollout_reactive": {"episodes": 12},
-    "drqn_data": {"sessions": 48, "participants": 6},
+    "drqn_data": {"sessions": 36, "participants": 6},
     "drqn_model": {"drqn": {"epochs": 2}},
     "drqn_loo": {"folds": 3},
     "drqn_rollout": {"episodes": 12},

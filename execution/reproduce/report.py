@@ -328,7 +328,8 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
             lines += ["Table I's DR-LfD column comes from the drqn section's `drqn_rollout` (same participants), "
                       "not run in this output folder (`tlfd reproduce --only greeting drqn`).", ""]
         used = [s.name for s in needed if s.name in records]
-        lines += ["Stages, their commands (paths relative to the output folder) and data:", ""]
+        lines += ["Stages, their commands (paths relative to the output folder; each stage's full config, nested "
+                  "hyper-parameters included, is in its `stage.json`) and data:", ""]
         for name in used:
             record = records[name]
             lines.append(f"- `{name}` ({record.wall_s:.1f} s): `{by_stage[name].command}`; data "

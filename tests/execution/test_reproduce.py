@@ -153,6 +153,51 @@ def test_the_readme_table_holds_only_numbers_of_the_results_json_it_names(speed_
     assert any("99.9" in problem for problem in readme.check_table(page))
 
 
+# Every section, tiny: a few sessions and demonstrations at 32-64 px, networks of a few units, one
+# or two epochs, one or two rollouts each (about 15 minutes on the 2 loaded cores, section by section).
+TINY_FEATURES = {"image_size": 32, "clip_frames": 16, "channels": [8, 16], "bottleneck": 8, "epochs": 2,
+                 "frames_per_clip": 4, "crop_pixels": 2, "gcn_hidden": 16, "gcn_epochs": 4, "spatial_epochs": 4,
+                 "threads": 1}
+TINY_ALL = {
+    **TINY_SPEED,
+    "greeting_data": {"sessions": 12, "participants": 4, "width": 64, "height": 48},
+    "greeting_model": {"srl": {"epochs": 2, "patience": 2}},
+    "greeting_rollout_oracle": {"episodes": 2},
+    "greeting_rollout_learned": {"episodes": 2},
+    "greeting_rollout_reactive": {"episodes": 2},
+    "drqn_data": {"sessions": 9, "participants": 3, "width": 48, "height": 36},
+    "drqn_model": {"drqn": {"image_size": 36, "conv1_filters": 4, "conv2_filters": 8, "conv3_filters": 8,
+                            "lstm_units": 8, "threads": 1, "epochs": 1}},
+    "drqn_loo": {"folds": 2},
+    "drqn_rollout": {"episodes": 2},
+    "tea_data": {"episodes": 4, "demonstrators": 2, "width": 32, "height": 32, "subtasks": 2},
+    "tea_model": {"features": TINY_FEATURES, "maxent": {"top_features": 6}},
+    "tea_experiments": {"draws": 1},
+    "tea_gti": {"features": TINY_FEATURES, "gti": {"image_size": 32, "embedding": 8, "latent": 2, "encoder_epochs": 1,
+                                                   "frames_per_segment": 4, "cvae_epochs": 20, "threads": 1}},
+    "tea_rollout": {"episodes": 1, "time_limit_s": 60.0},
+    "tea_rollout_frame_drop": {"episodes": 1, "time_limit_s": 60.0},
+}
+
+
+@pytest.mark.slow
+def test_every_section_runs_end_to_end_on_a_tiny_configuration(tmp_path):
+    config = tmp_path / "tiny.json"
+    config.write_text(json.dumps(TINY_ALL))
+    out = tmp_path / "out"
+    assert main(["reproduce", "--out", str(out), "--config", str(config), "--workers", "1"]) == 0
+    report = (out / "REPORT.md").read_text()
+    for title in ("## TR-LfD", "## DRQN", "## MSS", "## Speed"):
+        assert title in report
+    assert not PLACEHOLDERS.search(report), PLACEHOLDERS.search(report)
+    ids = {f["id"] for f in json.loads((out / "results.json").read_text())["figures"]}
+    assert {"trlfd.vi_a.session", "trlfd.vi_b.closed_loop", "trlfd.table_i.drlfd.all", "drqn.loo.mean",
+            "mss.table_i.40%", "mss.gti.gti", "mss.tea_rollout_frame_drop", "speed.loop.greeting"} <= ids
+    assert {p.name for p in (out / "plots").iterdir()} >= {"trlfd_confusion.png", "trlfd_table_i.png",
+                                                            "drqn_folds.png", "mss_fig4a.png", "mss_fig5.png",
+                                                            "mss_table1_frame_loss.png"}
+
+
 # ---------------------------------------------------------------------------------------------
 # Bad arguments: one line, exit 2.
 
