@@ -57,6 +57,8 @@ FULL: dict[str, dict[str, Any]] = {
     "speed_generation": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
     "speed_latency": {"sessions": 12},
     "speed_loop": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
+    "speed_perception": {"windows": 30, "episodes": 4, "raw_seconds": 3.0},
+    "speed_tea_decisions": {"episodes": 1, "raw_seconds": 3.0},
 }
 
 # --quick: smaller counts (the README's sizes cut so that the whole run aims at 30 minutes on 2 cores).
@@ -80,6 +82,8 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "speed_generation": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
     "speed_latency": {"sessions": 6},
     "speed_loop": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
+    "speed_perception": {"windows": 10, "episodes": 1, "raw_seconds": 2.0},
+    "speed_tea_decisions": {"episodes": 1, "raw_seconds": 2.0},
 }
 
 
@@ -214,7 +218,14 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
               "python benchmarks/itbn_latency.py --data stages/greeting_data/data "
               f"--sessions {c['speed_latency']['sessions']}", ("greeting_data", "greeting_itbn"), estimate_s=30),
     ]
-    if loop["tea_episodes"]:
+    perception, decisions = c["speed_perception"], c["speed_tea_decisions"]
+    if perception["windows"] or perception["episodes"]:
+        stages.append(Stage("speed_perception", "speed", _speed_perception,
+                            {**perception, "width": g["width"], "height": g["height"]}, derived_seed(seed, "speed"),
+                            f"python benchmarks/perception_rate.py --model stages/greeting_model/model --episodes "
+                            f"{perception['episodes']} {size.format(**g)}", ("greeting_model",),
+                            estimate_s=20 + 30 * perception["episodes"]))
+    if loop["tea_episodes"] or decisions["episodes"]:
         stages.append(Stage("tea_itbn", "speed", _itbn, {**c["tea_itbn"], "task": "tea"}, 0,
                             "tlfd train tea --data stages/tea_data/data --out stages/tea_itbn/model",
                             ("tea_data",), estimate_s=10))
@@ -226,6 +237,12 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                            f"{loop['tea_episodes']} --no-render" if loop["tea_episodes"] else ""),
                         ("greeting_itbn",) + (("tea_itbn",) if loop["tea_episodes"] else ()),
                         estimate_s=30 + 60 * loop["greeting_episodes"] + 150 * loop["tea_episodes"]))
+    if decisions["episodes"]:
+        stages.append(Stage("speed_tea_decisions", "speed", _speed_tea_decisions, decisions,
+                            derived_seed(seed, "speed"),
+                            "python benchmarks/tea_decision_rate.py --model stages/tea_model/model --oracle-model "
+                            f"stages/tea_itbn/model --episodes {decisions['episodes']}", ("tea_model", "tea_itbn"),
+                            estimate_s=300 * decisions["episodes"]))
     return stages
 
 
@@ -496,3 +513,50 @@ def _speed_loop(context: StageContext) -> dict[str, Any]:
                          "raw_after": after, "ratio": loop / raw, "cpu_realtime_factor": loop_cpu,
                          "raw_cpu_realtime_factor": raw_cpu, "pc_success": pc_success}
     return results
+
+
+def _speed_perception(context: StageContext) -> dict[str, Any]:
+    """The learned greeting perception: one window's latency on one thread, and the loop's real-time
+    factor with it beside the oracle's and the raw physics + render rate, in the same stage."""
+    rate, loop = benchmark("perception_rate"), benchmark("loop_rate")
+    c = context.config
+    model = _model(context, "greeting_model")
+    config = read_json_object(model / "config.json", UserError)
+    results: dict[str, Any] = {"window_period_ms": 1e3 * config["stride_frames"] / config["fps"]}
+    if c["windows"]:
+        results["window_latency_ms"] = 1e3 * rate.window_latency(model, c["windows"])
+        results["windows"] = c["windows"]
+    if c["episodes"]:
+        raw, _ = loop.raw_realtime_factor("greeting", c["width"], c["height"], True, c["raw_seconds"])
+        results.update({"episodes": c["episodes"], "width": c["width"], "height": c["height"],
+                        "learned_realtime_factor": rate.loop_realtime_factor(model, "learned", c["episodes"],
+                                                                             c["width"], c["height"]),
+                        "oracle_realtime_factor": rate.loop_realtime_factor(model, "oracle", c["episodes"],
+                                                                            c["width"], c["height"]),
+                        "raw_realtime_factor": raw})
+    return results
+
+
+def _speed_tea_decisions(context: StageContext) -> dict[str, Any]:
+    """The tea loop that sees: each decision's latency (perception and policy), and the loop's real-time
+    factor with the learned policy and with the ITBN-RM on the oracle, beside the raw rate."""
+    from execution.rollout import rollout_seeds
+    from learning.policies.factory import make_policy
+
+    rate, loop = benchmark("tea_decision_rate"), benchmark("loop_rate")
+    c = context.config
+    learned = make_policy(_model(context, "tea_model"))
+    oracle = make_policy(_model(context, "tea_itbn"), action_end="reported")
+    size = learned.model.config.image_size
+    seeds = rollout_seeds(context.seed, c["episodes"])
+    raw, _ = loop.raw_realtime_factor("tea", size, size, True, c["raw_seconds"])
+    learned_rtf, learned_s, learned_ok = rate.episodes_rate(learned, "learned", seeds, size)
+    oracle_rtf, oracle_s, oracle_ok = rate.episodes_rate(oracle, "oracle", seeds, size)
+    latency = np.array(learned.latencies_s) * 1e3
+    return {"episodes": c["episodes"], "size": size, "decisions": len(latency),
+            "latency_mean_ms": float(latency.mean()) if len(latency) else None,
+            "latency_p95_ms": float(np.percentile(latency, 95)) if len(latency) else None,
+            # A feature policy is asked for a sub-task once a second at most, while the robot is idle.
+            "decision_period_ms": 1000.0, "raw_realtime_factor": raw,
+            "learned_realtime_factor": learned_rtf, "learned_simulated_s": learned_s, "learned_successes": learned_ok,
+            "oracle_realtime_factor": oracle_rtf, "oracle_simulated_s": oracle_s, "oracle_successes": oracle_ok}

@@ -26,9 +26,7 @@ SECTION_PAPERS = {"greeting": TRLFD, "drqn": DRQN, "tea": MSS, "speed": "Speed (
 # Figures the papers report that no stage of tlfd reproduce measures yet, though a command exists.
 NOT_WIRED = (
     ("greeting", "stress: --observer noisy with TR-LfD's audio confusion matrix (tlfd rollout greeting --confusion)"),
-    ("greeting", "perception latency per window (benchmarks/perception_rate.py)"),
     ("tea", "BC and GTI-like closed loops (tlfd rollout tea with a --policy bc or gti model)"),
-    ("tea", "tea decision latency of the seeing policy (benchmarks/tea_decision_rate.py)"),
 )
 
 
@@ -103,39 +101,50 @@ def greeting_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
             figures.append(_figure(f"trlfd.vi_a.atomic.{action}", "greeting", evaluate, f"VI-A: atomic action {action}",
                                    values["accuracy"], _fraction(values["correct"], values["total"]),
                                    data="metrics.json"))
-    columns = (("greeting_rollout_learned", "trlfd", "TR-LfD (ITBN-RM, learned perception)"),
-               ("drqn_rollout", "drlfd", "DR-LfD (the DRQN)"),
-               ("greeting_rollout_oracle", "oracle", "ITBN-RM, oracle observer"),
-               ("greeting_rollout_reactive", "reactive", "no temporal reasoning (reactive, learned perception)"))
-    for stage_name, column, title in columns:
+    for stage_name, column, title in (
+            ("greeting_rollout_learned", "trlfd", "TR-LfD (ITBN-RM, learned perception)"),
+            ("greeting_rollout_oracle", "oracle", "ITBN-RM, oracle observer"),
+            ("greeting_rollout_reactive", "reactive", "no temporal reasoning (reactive, learned perception)")):
         stage = records.get(stage_name)
         if stage is None:
             continue
-        aggregated = stage.results["aggregated"]
-        episodes = aggregated["n_episodes"]
-        successes = round(aggregated["pc_success"] * episodes / 100)
         if column == "trlfd":
+            a = stage.results["aggregated"]
+            successes = round(a["pc_success"] * a["n_episodes"] / 100)
             figures.append(_figure("trlfd.vi_b.closed_loop", "greeting", stage,
-                                   f"VI-B: closed loop, {episodes} unseen participants, learned observer",
-                                   successes / episodes, _fraction(successes, episodes), data="eval_info.json"))
-        figures.append(_figure(f"trlfd.table_i.{column}.all", "greeting", stage, f"Table I: {title}, total",
-                               successes / episodes, _fraction(successes, episodes), data="eval_info.json"))
-        for row in stage.results["table_i"]:
-            name = response_id(row["gaze"], row["gesture"], row["speech"])
-            if row["episodes"]:
-                figures.append(_figure(f"trlfd.table_i.{column}.{name}", "greeting", stage,
-                                       f"Table I: {title}, response {name}", row["accuracy"],
-                                       _fraction(row["successes"], row["episodes"]), data="eval_info.json"))
+                                   f"VI-B: closed loop, {a['n_episodes']} unseen participants, learned observer",
+                                   successes / a["n_episodes"], _fraction(successes, a["n_episodes"]),
+                                   data="eval_info.json"))
+        figures += table_i_column(stage, "greeting", column, title)
+    return figures
+
+
+def table_i_column(stage: StageRecord, section: str, column: str, title: str) -> list[dict[str, Any]]:
+    """One column of TR-LfD's Table I from a greeting rollout's ``eval_info.json``: the total and each
+    response combination that had episodes."""
+    a = stage.results["aggregated"]
+    successes = round(a["pc_success"] * a["n_episodes"] / 100)
+    figures = [_figure(f"trlfd.table_i.{column}.all", section, stage, f"Table I: {title}, total",
+                       successes / a["n_episodes"], _fraction(successes, a["n_episodes"]), data="eval_info.json")]
+    for row in stage.results["table_i"]:
+        name = response_id(row["gaze"], row["gesture"], row["speech"])
+        if row["episodes"]:
+            figures.append(_figure(f"trlfd.table_i.{column}.{name}", section, stage,
+                                   f"Table I: {title}, response {name}", row["accuracy"], _fraction(row["successes"], row["episodes"]),
+                                   data="eval_info.json"))
     return figures
 
 
 def drqn_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+    figures = []
+    if "drqn_rollout" in records:  # on the participants of the greeting rollouts
+        figures += table_i_column(records["drqn_rollout"], "drqn", "drlfd", "DR-LfD (the DRQN, its own streams)")
     stage = records.get("drqn_loo")
     if stage is None or stage.results["mean_accuracy"] is None:
-        return []
+        return figures
     r = stage.results
     scored = [f for f in r["folds"] if f["accuracy"] is not None]
-    figures = [
+    figures += [
         _figure("drqn.loo.mean", "drqn", stage, f"leave-one-participant-out, mean over {len(scored)} folds",
                 r["mean_accuracy"], f"{pct(r['mean_accuracy'])} ± {pct(r['std_accuracy'])}", data="metrics.json"),
         _figure("drqn.loo.random", "drqn", stage, "random policy on the same decision points",
@@ -236,6 +245,44 @@ def speed_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
                            {"raw_limit": r["raw_realtime_factor"], "ratio": r["ratio"],
                             "raw_text": f"{r['raw_realtime_factor']:.2f} raw physics"
                                         + ("+render" if r["render"] else "")})
+    perception = records.get("speed_perception")
+    if perception is not None:
+        r = perception.results
+        if "window_latency_ms" in r:
+            figures.append(_figure("speed.latency.perception", "speed", perception,
+                                   f"greeting perception, one window on one thread, median of {r['windows']}",
+                                   r["window_latency_ms"], f"{r['window_latency_ms']:.1f} ms", unit="ms") |
+                           {"raw_limit": r["window_period_ms"], "ratio": r["window_latency_ms"] / r["window_period_ms"],
+                            "raw_text": f"{r['window_period_ms']:.0f} ms between windows"})
+        if "learned_realtime_factor" in r:
+            for observer in ("learned", "oracle"):
+                value = r[f"{observer}_realtime_factor"]
+                figures.append(_figure(f"speed.loop.greeting_{observer}", "speed", perception,
+                                       f"greeting closed loop, {observer} observer ({r['width']}x{r['height']}, "
+                                       f"{r['episodes']} episode(s)), real-time factor", value,
+                                       f"{value:.2f} simulated s per wall s", unit="x") |
+                               {"raw_limit": r["raw_realtime_factor"], "ratio": value / r["raw_realtime_factor"],
+                                "raw_text": f"{r['raw_realtime_factor']:.2f} raw physics+render"})
+    decisions = records.get("speed_tea_decisions")
+    if decisions is not None:
+        r = decisions.results
+        if r["decisions"]:
+            figures.append(_figure("speed.latency.tea_decision", "speed", decisions,
+                                   f"tea decision (backbone on the clip, state, policy), mean of {r['decisions']}",
+                                   r["latency_mean_ms"], f"{r['latency_mean_ms']:.0f} ms (p95 "
+                                   f"{r['latency_p95_ms']:.0f} ms)", unit="ms") |
+                           {"raw_limit": r["decision_period_ms"],
+                            "ratio": r["latency_mean_ms"] / r["decision_period_ms"],
+                            "raw_text": "1000 ms between decisions at most"})
+        for policy in ("learned", "oracle"):
+            value = r[f"{policy}_realtime_factor"]
+            who = "the seeing policy" if policy == "learned" else "ITBN-RM on the oracle"
+            figures.append(_figure(f"speed.loop.tea_{policy}", "speed", decisions,
+                                   f"tea closed loop, {who} ({r['size']}x{r['size']}, {r['episodes']} episode(s)), "
+                                   "real-time factor", value,
+                                   f"{value:.2f} simulated s per wall s", unit="x") |
+                           {"raw_limit": r["raw_realtime_factor"], "ratio": value / r["raw_realtime_factor"],
+                            "raw_text": f"{r['raw_realtime_factor']:.2f} raw physics+render"})
     return figures
 
 
@@ -324,9 +371,10 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
             lines += _table(own)
         if missing:
             lines += [f"Not run in this output folder: {', '.join(missing)} (`tlfd reproduce --only {section}`).", ""]
-        if section == "greeting" and "drqn_rollout" not in records:
-            lines += ["Table I's DR-LfD column comes from the drqn section's `drqn_rollout` (same participants), "
-                      "not run in this output folder (`tlfd reproduce --only greeting drqn`).", ""]
+        if section == "greeting":
+            lines += ["Table I's DR-LfD column, the DRQN on the same participants, is in the DRQN section"
+                      + ("." if "drqn_rollout" in records else
+                         " (not run in this output folder: `tlfd reproduce --only greeting drqn`)."), ""]
         used = [s.name for s in needed if s.name in records]
         lines += ["Stages, their commands (paths relative to the output folder; each stage's full config, nested "
                   "hyper-parameters included, is in its `stage.json`) and data:", ""]

@@ -21,6 +21,9 @@ TINY_SPEED = {
     "speed_generation": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 0.5},
     "speed_latency": {"sessions": 2},
     "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 0.5},
+    # Their upstream stages are the greeting perception and the tea features: left out here.
+    "speed_perception": {"windows": 0, "episodes": 0, "raw_seconds": 0.5},
+    "speed_tea_decisions": {"episodes": 0, "raw_seconds": 0.5},
 }
 PLACEHOLDERS = re.compile(r"\bTODO\b|\bnan\b|\bNaN\b|\bNone\b|\|[ \t]*\|")  # an empty cell: two bars on a line
 
@@ -177,6 +180,8 @@ TINY_ALL = {
                                                    "frames_per_segment": 4, "cvae_epochs": 20, "threads": 1}},
     "tea_rollout": {"episodes": 1, "time_limit_s": 60.0},
     "tea_rollout_frame_drop": {"episodes": 1, "time_limit_s": 60.0},
+    "speed_perception": {"windows": 3, "episodes": 1, "raw_seconds": 0.5},
+    "speed_tea_decisions": {"episodes": 1, "raw_seconds": 0.5},
 }
 
 
@@ -192,7 +197,8 @@ def test_every_section_runs_end_to_end_on_a_tiny_configuration(tmp_path):
     assert not PLACEHOLDERS.search(report), PLACEHOLDERS.search(report)
     ids = {f["id"] for f in json.loads((out / "results.json").read_text())["figures"]}
     assert {"trlfd.vi_a.session", "trlfd.vi_b.closed_loop", "trlfd.table_i.drlfd.all", "drqn.loo.mean",
-            "mss.table_i.40%", "mss.gti.gti", "mss.tea_rollout_frame_drop", "speed.loop.greeting"} <= ids
+            "mss.table_i.40%", "mss.gti.gti", "mss.tea_rollout_frame_drop", "speed.loop.greeting",
+            "speed.latency.perception", "speed.loop.greeting_learned", "speed.loop.tea_learned"} <= ids
     assert {p.name for p in (out / "plots").iterdir()} >= {"trlfd_confusion.png", "trlfd_table_i.png",
                                                             "drqn_folds.png", "mss_fig4a.png", "mss_fig5.png",
                                                             "mss_table1_frame_loss.png"}
