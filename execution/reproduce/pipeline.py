@@ -81,7 +81,7 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "tea_rollout_frame_drop": {"episodes": 2},
     "speed_generation": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
     "speed_latency": {"sessions": 6},
-    "speed_loop": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
+    "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 2.0},  # tea: in speed_tea_decisions
     "speed_perception": {"windows": 10, "episodes": 1, "raw_seconds": 2.0},
     "speed_tea_decisions": {"episodes": 1, "raw_seconds": 2.0},
 }
