@@ -291,7 +291,8 @@ FIGURES_BY_SECTION: dict[str, Callable[[dict[str, StageRecord]], list[dict[str, 
 
 
 def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: Sequence[str], counts: str,
-            changed: dict[str, Any], wall_s: float, ran: Sequence[str], argv: Sequence[str]) -> dict[str, Any]:
+            changed: dict[str, Any], wall_s: float, ran: Sequence[str], argv: Sequence[str],
+            code: str | None = None) -> dict[str, Any]:
     """``results.json``: every figure that the finished stages of ``sections`` give (``stages``: those
     sections' stages and their upstream ones), the stages, the machine and the run."""
     figures = [f for name, section in FIGURES_BY_SECTION.items() if name in sections for f in section(records)]
@@ -301,7 +302,7 @@ def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: 
                 raise ValueError(f"figure {f['id']}: {key} is not a finite number ({f[key]})")
     return {
         "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "command": "tlfd reproduce " + " ".join(argv),
-        "code_version": code_version(),
+        "code_version": code or code_version(),
         "counts": counts, "changed_counts": changed, "machine": machine(), "wall_s": wall_s,
         "stages_run": list(ran),
         "stages": {name: {"section": r.section, "key": r.key, "wall_s": r.wall_s, "command": r.command,

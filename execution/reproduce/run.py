@@ -9,7 +9,7 @@ from typing import Any
 
 from execution.reproduce.pipeline import FULL, SECTIONS, build_stages, stage_configs
 from execution.reproduce.report import collect, draw_plots, write_report, write_results
-from execution.reproduce.stages import check_config_overrides, run_stages, with_upstream
+from execution.reproduce.stages import check_config_overrides, code_version, run_stages, with_upstream
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
 from formats.jsonfile import read_json
@@ -39,7 +39,9 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
     ``results.json``, ``REPORT.md`` and ``plots/``; returns the results.
 
     Stages already finished in ``out`` with the same key (code, config, seed, upstream) are not
-    run again; ``OUT/run.json`` lists the stages this call ran and those it found cached.
+    run again; ``OUT/run.json`` lists the stages this call ran and those it found cached. The report
+    covers the sections asked for and any other section that an earlier call finished into ``out``
+    with the same code and counts.
     """
     out = Path(out)
     unknown = sorted(set(only or ()) - set(SECTIONS))
@@ -52,11 +54,12 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
     chosen = with_upstream(stages, [s.name for s in stages if s.section in sections])
     counts = ("full" if not quick else "--quick") + (f", with --config {config_path}" if config_path else "")
     began = time.perf_counter()
+    code = code_version()  # once: an edit during the run does not mix two versions in one report
     with output_lock(out):
-        records = run_stages(chosen, out, workers=workers, progress=progress, report=report)
+        records = run_stages(chosen, out, workers=workers, progress=progress, report=report, code=code)
         ran = [name for name, r in records.items() if r.ran]
         # Sections an earlier invocation finished into the same folder, with today's code, are reported too.
-        earlier = run_stages(stages, out, cached_only=True)
+        earlier = run_stages(stages, out, cached_only=True, code=code)
         reported = [s for s in SECTIONS if s in sections or all(t.name in earlier for t in stages if t.section == s)]
         records = {**earlier, **records}
         write_json_atomic(out / "run.json", {"ran": ran, "cached": [n for n, r in records.items() if not r.ran]})
@@ -64,7 +67,7 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
         shown = with_upstream(stages, [s.name for s in stages if s.section in reported])
         records = {s.name: records[s.name] for s in shown if s.name in records}
         changed = changed_counts({s.name: configs[s.name] for s in shown})
-        results = collect(records, shown, reported, counts, changed, wall, ran, argv)
+        results = collect(records, shown, reported, counts, changed, wall, ran, argv, code)
         plots = draw_plots(out, records, results["figures"])
         results["plots"] = plots
         write_results(out, results)
