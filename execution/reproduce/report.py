@@ -61,7 +61,9 @@ def _figure(figure_id: str, section: str, stage: StageRecord, figure: str, ours:
     if entry is not None:
         row.update({"paper": entry["paper"], "paper_figure": entry["figure"], "published": entry["published"],
                     "published_source": entry["source"], "bound": entry.get("bound")})
-        row["published_text"] = ("over " if entry.get("bound") == "over" else "") + pct(entry["published"])
+        # As printed in the paper: 97.48%, 92%, not rounded to one decimal.
+        row["published_text"] = ("over " if entry.get("bound") == "over" else "") + \
+            f"{100 * entry['published']:.2f}".rstrip("0").rstrip(".") + "%"
         if ours is not None:
             row["difference"] = ours - entry["published"]
             row["difference_text"] = f"{100 * row['difference']:+.1f} points"
