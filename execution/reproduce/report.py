@@ -7,6 +7,7 @@ numbers come from :data:`execution.reproduce.published.PUBLISHED`. A figure whos
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import platform
@@ -18,7 +19,7 @@ from typing import Any
 
 from execution.reproduce.published import DRQN, MSS, PUBLISHED, TRLFD, response_id
 from execution.reproduce.stages import Stage, StageRecord, code_version, with_upstream
-from formats.atomic import write_json_atomic, write_text_atomic
+from formats.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
 
 RESULTS_FORMAT = "tlfd-reproduce-results"
 RESULTS_VERSION = 1
@@ -430,11 +431,11 @@ def draw_plots(out: Path, records: dict[str, StageRecord], figures: list[dict[st
 
 
 def _save(plt, figure, path: Path) -> str:
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    buffer = io.BytesIO()
     figure.tight_layout()
-    figure.savefig(tmp, dpi=120)
+    figure.savefig(buffer, format="png", dpi=120)
     plt.close(figure)
-    os.replace(tmp, path)
+    write_bytes_atomic(path, buffer.getvalue())
     return path.name
 
 

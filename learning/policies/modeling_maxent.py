@@ -81,7 +81,6 @@ class TeaVisualPolicy(VisualPolicy):
     """What the tea's visual policies share: a ``config`` (windows, fps), a ``record`` (``training``,
     ``terminal``), ``labels``, and the last sub-task chosen."""
 
-    config: Any
     record: dict[str, Any]
     labels: tuple[str, ...]
     _last_action: str | None
@@ -101,7 +100,6 @@ class TeaVisualPolicy(VisualPolicy):
     @property
     def finished(self) -> bool:
         return self._last_action in self.record["terminal"]
-
 
 
 class FeaturePolicy(TeaVisualPolicy):
@@ -170,8 +168,7 @@ class FeaturePolicy(TeaVisualPolicy):
         label = self.labels[choice]
         preview = pending[clip_indices(0, len(pending), PREVIEW_FRAMES)]
         self._last = {"t": t, "probabilities": probabilities, "recent": recent, "history": history,
-                      "frames": len(pending), "preview": np.concatenate(list(preview), axis=1)}
-        self._last["seen"] = seen
+                      "seen": seen, "frames": len(pending), "preview": np.concatenate(list(preview), axis=1)}
         self._history, self._seen, self._pending, self._last_action = history, seen, [], label
         self.decisions.append(Decision(t, label, "action", float(probabilities[choice])))
         return label
