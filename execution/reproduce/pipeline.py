@@ -9,9 +9,12 @@ function) and returns what that command wrote, read back from its JSON files. Se
   perception;
 - ``drqn``: the two-prompt dataset with depth, the DRQN, its leave-one-participant-out folds and
   its closed loop on the greeting rollouts' participants (Table I's DR-LfD column);
-- ``tea`` (MSS): the varied-order tea dataset, the features and max-entropy policy, the paper's
-  experiments, the GTI-like baseline, closed loops with learned perception with and without frame
-  drops;
+- ``tea`` (MSS): two tea datasets. On canonical-order demonstrations (the paper's setting): the
+  features and max-entropy policy, the paper's experiments (compared with its numbers), the
+  GTI-like baseline and a closed loop (which should perform the canonical order). On varied-order
+  demonstrations (ours, where the next sub-task is often a free choice, so that offline accuracy
+  against one demonstrator's choice is capped below 100%): the same experiments, and closed loops
+  with learned perception with and without frame drops;
 - ``speed``: generation rate, ITBN decision latency and closed-loop real-time factors, each beside
   its raw limit measured in the same stage.
 """
@@ -46,10 +49,14 @@ FULL: dict[str, dict[str, Any]] = {
     "drqn_model": {"drqn": {}},
     "drqn_loo": {"folds": 0},
     "drqn_rollout": {"episodes": 100},
+    "tea_canonical_data": {"episodes": 24, "demonstrators": 4, "width": 112, "height": 112, "subtasks": 7},
+    "tea_canonical_model": {"features": {}, "maxent": {}},
+    "tea_canonical_experiments": {"draws": 5},
+    "tea_gti": {"features": {}, "gti": {}},
+    "tea_canonical_rollout": {"episodes": 10, "time_limit_s": 300.0},
     "tea_data": {"episodes": 48, "demonstrators": 4, "width": 112, "height": 112, "subtasks": 7},
     "tea_model": {"features": {}, "maxent": {}},
     "tea_experiments": {"draws": 5},
-    "tea_gti": {"features": {}, "gti": {}},
     "tea_rollout": {"episodes": 100, "time_limit_s": 300.0},
     "tea_rollout_frame_drop": {"episodes": 20, "frame_drop": 0.2, "time_limit_s": 300.0},
     "tea_itbn": {"itbn": {}},
@@ -63,22 +70,26 @@ FULL: dict[str, dict[str, Any]] = {
 
 # --quick: smaller counts (the README's sizes cut so that the whole run aims at 30 minutes on 2 cores).
 QUICK_CHANGES: dict[str, dict[str, Any]] = {
-    "greeting_data": {"sessions": 48},
-    "greeting_model": {"itbn": {}, "srl": {"epochs": 6}},
-    "greeting_rollout_oracle": {"episodes": 12},
-    "greeting_rollout_learned": {"episodes": 12},
-    "greeting_rollout_reactive": {"episodes": 12},
-    "drqn_data": {"sessions": 36, "participants": 6},
+    "greeting_data": {"sessions": 24},
+    "greeting_model": {"itbn": {}, "srl": {"epochs": 3}},
+    "greeting_rollout_oracle": {"episodes": 4},
+    "greeting_rollout_learned": {"episodes": 4},
+    "greeting_rollout_reactive": {"episodes": 4},
+    "drqn_data": {"sessions": 18, "participants": 3},
     "drqn_model": {"drqn": {"epochs": 2}},
-    "drqn_loo": {"folds": 3},
-    "drqn_rollout": {"episodes": 12},
+    "drqn_loo": {"folds": 2},
+    "drqn_rollout": {"episodes": 4},
+    "tea_canonical_data": {"episodes": 8},
+    "tea_canonical_model": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20}},
+    "tea_canonical_experiments": {"draws": 1},
+    "tea_canonical_rollout": {"episodes": 1},
     "tea_data": {"episodes": 8},
     "tea_model": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20}},
     "tea_experiments": {"draws": 1},
     "tea_gti": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20},
                 "gti": {"encoder_epochs": 2, "cvae_epochs": 100}},
-    "tea_rollout": {"episodes": 2},
-    "tea_rollout_frame_drop": {"episodes": 2},
+    "tea_rollout": {"episodes": 1},
+    "tea_rollout_frame_drop": {"episodes": 1},
     "speed_generation": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
     "speed_latency": {"sessions": 6},
     "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 2.0},  # tea: in speed_tea_decisions
@@ -99,7 +110,8 @@ def _config_classes() -> dict[tuple[str, str], Any]:
     return {("greeting_model", "itbn"): ItbnConfig, ("greeting_model", "srl"): SrlConfig,
             ("greeting_itbn", "itbn"): ItbnConfig, ("tea_itbn", "itbn"): ItbnConfig,
             ("drqn_model", "drqn"): DrqnConfig, ("tea_model", "features"): ItrConfig,
-            ("tea_model", "maxent"): FeaturePolicyConfig, ("tea_gti", "features"): ItrConfig,
+            ("tea_model", "maxent"): FeaturePolicyConfig, ("tea_canonical_model", "features"): ItrConfig,
+            ("tea_canonical_model", "maxent"): FeaturePolicyConfig, ("tea_gti", "features"): ItrConfig,
             ("tea_gti", "gti"): GtiConfig}
 
 
@@ -130,7 +142,7 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
     c = configs
     greeting_seed, rollout_seed = derived_seed(seed, "greeting_data"), derived_seed(seed, "greeting_rollouts")
     drqn_seed, tea_seed = derived_seed(seed, "drqn_data"), derived_seed(seed, "tea_data")
-    tea_rollout_seed = derived_seed(seed, "tea_rollouts")
+    tea_rollout_seed, canonical_seed = derived_seed(seed, "tea_rollouts"), derived_seed(seed, "tea_canonical_data")
     g, d, t = c["greeting_data"], c["drqn_data"], c["tea_data"]
     size = "--width {width} --height {height}"
     stages = [
@@ -180,27 +192,41 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
               f"tlfd rollout greeting --model stages/drqn_model/model --episodes {c['drqn_rollout']['episodes']} "
               f"--seed {rollout_seed} {size.format(**d)} --out stages/drqn_rollout",
               ("drqn_model",), estimate_s=6 * c["drqn_rollout"]["episodes"]),
-        Stage("tea_data", "tea", _tea_data, t, tea_seed,
-              f"tlfd generate tea --order varied --episodes {t['episodes']} --seed {tea_seed} {size.format(**t)} "
-              + (f"--subtasks {t['subtasks']} " if t["subtasks"] != 7 else "") +
-              "--out stages/tea_data/data", estimate_s=40 * t["episodes"]),
-        Stage("tea_model", "tea", _tea_model, c["tea_model"], 0,
-              "tlfd train tea --features --data stages/tea_data/data --out stages/tea_model/model",
-              ("tea_data",), estimate_s=300),
-        Stage("tea_experiments", "tea", _tea_experiments, c["tea_experiments"], 0,
-              "tlfd evaluate tea --experiments --model stages/tea_model/model --data stages/tea_data/data "
-              "--out stages/tea_experiments", ("tea_data", "tea_model"), estimate_s=600),
-        Stage("tea_gti", "tea", _tea_gti, c["tea_gti"], 0,
-              "tlfd train tea --features --policy gti --data stages/tea_data/data --out stages/tea_gti/model; "
-              "tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model --data stages/tea_data/data",
-              ("tea_data",), estimate_s=900),
     ]
-    for name, drop in (("tea_rollout", 0.0), ("tea_rollout_frame_drop", c["tea_rollout_frame_drop"]["frame_drop"])):
-        stages.append(Stage(name, "tea", _tea_rollout, {**c[name], "frame_drop": drop}, tea_rollout_seed,
-                            f"tlfd rollout tea --model stages/tea_model/model --observer learned --episodes "
+    for order, prefix in (("canonical", "tea_canonical"), ("varied", "tea")):
+        data = c[f"{prefix}_data"]
+        stages += [
+            Stage(f"{prefix}_data", "tea", _tea_data, {**data, "order": order},
+                  canonical_seed if order == "canonical" else tea_seed,
+                  f"tlfd generate tea --order {order} --episodes {data['episodes']} "
+                  f"--seed {canonical_seed if order == 'canonical' else tea_seed} {size.format(**data)} "
+                  + (f"--demonstrators {data['demonstrators']} " if data["demonstrators"] != 4 else "")
+                  + (f"--subtasks {data['subtasks']} " if data["subtasks"] != 7 else "")
+                  + f"--out stages/{prefix}_data/data", estimate_s=40 * data["episodes"]),
+            Stage(f"{prefix}_model", "tea", _tea_model, {**c[f"{prefix}_model"], "data": f"{prefix}_data"}, 0,
+                  f"tlfd train tea --features --data stages/{prefix}_data/data --out stages/{prefix}_model/model",
+                  (f"{prefix}_data",), estimate_s=300),
+            Stage(f"{prefix}_experiments", "tea", _tea_experiments,
+                  {**c[f"{prefix}_experiments"], "data": f"{prefix}_data", "model": f"{prefix}_model"}, 0,
+                  f"tlfd evaluate tea --experiments --model stages/{prefix}_model/model --data "
+                  f"stages/{prefix}_data/data --out stages/{prefix}_experiments",
+                  (f"{prefix}_data", f"{prefix}_model"), estimate_s=600),
+        ]
+        if order == "canonical":
+            stages.append(Stage(
+                "tea_gti", "tea", _tea_gti, c["tea_gti"], 0,
+                "tlfd train tea --features --policy gti --data stages/tea_canonical_data/data "
+                "--out stages/tea_gti/model; tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model "
+                "--data stages/tea_canonical_data/data", ("tea_canonical_data",), estimate_s=900))
+    rollouts = (("tea_canonical_rollout", "tea_canonical_model", 0.0), ("tea_rollout", "tea_model", 0.0),
+                ("tea_rollout_frame_drop", "tea_model", c["tea_rollout_frame_drop"]["frame_drop"]))
+    for name, model, drop in rollouts:
+        stages.append(Stage(name, "tea", _tea_rollout, {**c[name], "frame_drop": drop, "model": model},
+                            tea_rollout_seed,
+                            f"tlfd rollout tea --model stages/{model}/model --observer learned --episodes "
                             f"{c[name]['episodes']} --seed {tea_rollout_seed}"
                             + (f" --frame-drop {drop:g}" if drop else "") + f" --out stages/{name}",
-                            ("tea_model",), estimate_s=100 * c[name]["episodes"]))
+                            (model,), estimate_s=100 * c[name]["episodes"]))
     loop = c["speed_loop"]
     stages += [
         Stage("greeting_itbn", "speed", _itbn, {**c["greeting_itbn"], "task": "greeting"}, 0,
@@ -293,7 +319,7 @@ def _tea_data(context: StageContext) -> dict[str, Any]:
 
     c = context.config
     metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, workers=context.workers,
-                         width=c["width"], height=c["height"], order="varied", demonstrators=c["demonstrators"],
+                         width=c["width"], height=c["height"], order=c["order"], demonstrators=c["demonstrators"],
                          subtasks=c["subtasks"])
     return _dataset_summary(metas, "demonstrator")
 
@@ -383,11 +409,12 @@ def _tea_model(context: StageContext) -> dict[str, Any]:
     from learning.train import train_model
     from learning.policies.factory import policy_class
 
-    model = train_model("tea", _data(context, "tea_data"), context.folder / "model",
-                        _config(type(policy_class("maxent").default_config()), context.config["maxent"],
-                                "tea_model.maxent"), report=context.report, policy="maxent",
-                        features=True,
-                        features_config=_config(ItrConfig, context.config["features"], "tea_model.features"))
+    c = context.config
+    name = c["data"].replace("_data", "_model")
+    model = train_model("tea", _data(context, c["data"]), context.folder / "model",
+                        _config(type(policy_class("maxent").default_config()), c["maxent"], f"{name}.maxent"),
+                        report=context.report, policy="maxent", features=True,
+                        features_config=_config(ItrConfig, c["features"], f"{name}.features"))
     features = read_json_object(model / "features" / "features.json", UserError)
     return {"split": features.get("split"), "metrics": features.get("metrics")}
 
@@ -402,8 +429,8 @@ def _tea_experiments(context: StageContext) -> dict[str, Any]:
     from learning.perception.modeling_itr import FeatureModel
     from learning.tea_experiments import run_experiments
 
-    model = FeatureModel.load(_model(context, "tea_model") / "features")
-    episodes = {e.index: e for e in _tea_episodes(_data(context, "tea_data"))}
+    model = FeatureModel.load(_model(context, context.config["model"]) / "features")
+    episodes = {e.index: e for e in _tea_episodes(_data(context, context.config["data"]))}
     results = run_experiments(model, episodes, context.folder, draws=context.config["draws"], report=context.report)
     return {key: value for key, value in results.items() if key != "plots"}
 
@@ -415,7 +442,7 @@ def _tea_gti(context: StageContext) -> dict[str, Any]:
     from learning.train import train_model
 
     c = context.config
-    data = _data(context, "tea_data")
+    data = _data(context, "tea_canonical_data")
     model = train_model("tea", data, context.folder / "model", _config(GtiConfig, c["gti"], "tea_gti.gti"),
                         report=context.report, policy="gti", features=True,
                         features_config=_config(ItrConfig, c["features"], "tea_gti.features"))
@@ -426,7 +453,7 @@ def _tea_rollout(context: StageContext) -> dict[str, Any]:
     from execution.rollout import rollout
 
     c = context.config
-    info = rollout("tea", _model(context, "tea_model"), c["episodes"], context.folder, seed=context.seed,
+    info = rollout("tea", _model(context, c["model"]), c["episodes"], context.folder, seed=context.seed,
                    workers=context.workers, observer="learned", frame_drop=c["frame_drop"],
                    time_limit_s=c["time_limit_s"], report=context.report)
     return {"policy": info["policy"], "aggregated": info["aggregated"], "orders": info["orders"],

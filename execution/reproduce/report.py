@@ -165,41 +165,56 @@ def drqn_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
     return figures
 
 
-def tea_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+def _experiment_figures(experiments: StageRecord, prefix: str, order: str) -> list[dict[str, Any]]:
+    """Fig. 4a, 4b, 5 and Table I of one experiments stage. The canonical-order stage's ids are the
+    paper's (its demonstrations all follow one order); the varied-order stage's (``mss.varied.*``)
+    have no published counterpart."""
     figures = []
-    experiments = records.get("tea_experiments")
-    if experiments is not None:
-        r = experiments.results
-        n = r["training_demonstrations"]
-        for kind, row in r["fig4a"].items():
+    r = experiments.results
+    n = r["training_demonstrations"]
+    for kind, row in r["fig4a"].items():
+        for count, value in row.items():
+            figures.append(_figure(f"{prefix}.fig4a.{kind}.{count}", "tea", experiments,
+                                   f"Fig. 4a ({order} order): {kind}, top {count} features, {n} demonstrations",
+                                   value, pct(value), data="experiments.json"))
+    for name in ("fig4b", "fig5"):
+        for kind, row in r[name].items():
             for count, value in row.items():
-                figures.append(_figure(f"mss.fig4a.{kind}.{count}", "tea", experiments,
-                                       f"Fig. 4a: {kind}, top {count} features, {n} demonstrations", value, pct(value),
-                                       data="experiments.json"))
-        for name in ("fig4b", "fig5"):
-            for kind, row in r[name].items():
-                for count, value in row.items():
-                    label = "Fig. 4b" if name == "fig4b" else "Fig. 5"
-                    published = f"mss.{name}.{kind}.{count}"
-                    if name == "fig5" and kind == "bc" and int(count) == n:
-                        published = "mss.fig5.bc.all"
-                    figures.append(_figure(f"mss.{name}.{kind}.{count}", "tea", experiments,
-                                           f"{label}: {kind}, top {r['top']}, {count} demonstrations", value,
-                                           pct(value), data="experiments.json", published=published))
-        for loss, value in r["table1_frame_loss"].items():
-            figures.append(_figure(f"mss.table_i.{loss}", "tea", experiments,
-                                   f"Table I: {loss} of each held-out segment's frames lost", value, pct(value),
-                                   data="experiments.json"))
+                label = "Fig. 4b" if name == "fig4b" else "Fig. 5"
+                published = f"{prefix}.{name}.{kind}.{count}"
+                if name == "fig5" and kind == "bc" and int(count) == n:
+                    published = f"{prefix}.fig5.bc.all"
+                figures.append(_figure(f"{prefix}.{name}.{kind}.{count}", "tea", experiments,
+                                       f"{label} ({order} order): {kind}, top {r['top']}, {count} demonstrations",
+                                       value, pct(value), data="experiments.json", published=published))
+    for loss, value in r["table1_frame_loss"].items():
+        figures.append(_figure(f"{prefix}.table_i.{loss}", "tea", experiments,
+                               f"Table I ({order} order): {loss} of each held-out segment's frames lost", value,
+                               pct(value), data="experiments.json"))
+    return figures
+
+
+def tea_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
+    from sim.tasks.tea.task import CANONICAL_ORDER
+
+    figures = []
+    for stage_name, prefix, order in (("tea_canonical_experiments", "mss", "canonical"),
+                                      ("tea_experiments", "mss.varied", "varied")):
+        if stage_name in records:
+            figures += _experiment_figures(records[stage_name], prefix, order)
     gti = records.get("tea_gti")
     if gti is not None:
         r = gti.results
         for name in ("maxent", "bc", "gti"):
             if name in r["accuracy"]:
                 figures.append(_figure(f"mss.gti.{name}", "tea", gti,
-                                       f"next sub-task, {name}, {r['decisions']} held-out decisions",
+                                       f"next sub-task (canonical order), {name}, {r['decisions']} held-out decisions",
                                        r["accuracy"][name], pct(r["accuracy"][name]), data="stage.json"))
-    for stage_name, title in (("tea_rollout", "closed loop, max-entropy policy, learned perception"),
-                              ("tea_rollout_frame_drop", "the same with frame drops")):
+    canonical = " ".join(CANONICAL_ORDER)
+    for stage_name, title in (
+            ("tea_canonical_rollout", "closed loop, canonical-order demonstrations, learned perception"),
+            ("tea_rollout", "closed loop, max-entropy policy, varied-order demonstrations, learned perception"),
+            ("tea_rollout_frame_drop", "the same with frame drops")):
         stage = records.get(stage_name)
         if stage is None:
             continue
@@ -207,6 +222,11 @@ def tea_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
         successes = round(a["pc_success"] * a["n_episodes"] / 100)
         lost = stage.results["frames_lost"], stage.results["frames_filmed"]
         text = _fraction(successes, a["n_episodes"])
+        orders = stage.results["orders"]
+        performed = sum(o["successes"] for o in orders.values())
+        in_canonical = sum(o["successes"] for order, o in orders.items() if order == canonical)
+        text += (f"; {len([o for o in orders.values() if o['successes']])} order(s) among the successes, "
+                 f"{in_canonical} of {performed} the canonical one" if performed else "")
         if stage.results["frame_drop"]:
             text += f"; {lost[0]} of {lost[1]} frames lost" if lost[1] else ""
             title = f"{title} (--frame-drop {stage.results['frame_drop']:g})"
@@ -420,13 +440,15 @@ def draw_plots(out: Path, records: dict[str, StageRecord], figures: list[dict[st
 
         plot_folds(records["drqn_loo"].results, folder / "drqn_folds.png")
         drawn.append("drqn_folds.png")
-    if "tea_experiments" in records:
+    for stage_name, prefix in (("tea_canonical_experiments", "mss"), ("tea_experiments", "mss_varied")):
+        if stage_name not in records:
+            continue
         from learning.tea_experiments import draw_experiments
 
         with tempfile.TemporaryDirectory() as tmp:
-            for name in draw_experiments(Path(tmp), records["tea_experiments"].results):
-                shutil.move(Path(tmp) / name, folder / f"mss_{name}")
-                drawn.append(f"mss_{name}")
+            for name in draw_experiments(Path(tmp), records[stage_name].results):
+                shutil.move(Path(tmp) / name, folder / f"{prefix}_{name}")
+                drawn.append(f"{prefix}_{name}")
     return drawn
 
 

@@ -173,6 +173,10 @@ TINY_ALL = {
                             "lstm_units": 8, "threads": 1, "epochs": 1}},
     "drqn_loo": {"folds": 2},
     "drqn_rollout": {"episodes": 2},
+    "tea_canonical_data": {"episodes": 4, "demonstrators": 2, "width": 32, "height": 32, "subtasks": 2},
+    "tea_canonical_model": {"features": TINY_FEATURES, "maxent": {"top_features": 6}},
+    "tea_canonical_experiments": {"draws": 1},
+    "tea_canonical_rollout": {"episodes": 1, "time_limit_s": 60.0},
     "tea_data": {"episodes": 4, "demonstrators": 2, "width": 32, "height": 32, "subtasks": 2},
     "tea_model": {"features": TINY_FEATURES, "maxent": {"top_features": 6}},
     "tea_experiments": {"draws": 1},
@@ -197,11 +201,12 @@ def test_every_section_runs_end_to_end_on_a_tiny_configuration(tmp_path):
     assert not PLACEHOLDERS.search(report), PLACEHOLDERS.search(report)
     ids = {f["id"] for f in json.loads((out / "results.json").read_text())["figures"]}
     assert {"trlfd.vi_a.session", "trlfd.vi_b.closed_loop", "trlfd.table_i.drlfd.all", "drqn.loo.mean",
-            "mss.table_i.40%", "mss.gti.gti", "mss.tea_rollout_frame_drop", "speed.loop.greeting",
+            "mss.table_i.40%", "mss.varied.table_i.40%", "mss.gti.gti", "mss.tea_canonical_rollout",
+            "mss.tea_rollout_frame_drop", "speed.loop.greeting",
             "speed.latency.perception", "speed.loop.greeting_learned", "speed.loop.tea_learned"} <= ids
     assert {p.name for p in (out / "plots").iterdir()} >= {"trlfd_confusion.png", "trlfd_table_i.png",
                                                             "drqn_folds.png", "mss_fig4a.png", "mss_fig5.png",
-                                                            "mss_table1_frame_loss.png"}
+                                                            "mss_table1_frame_loss.png", "mss_varied_fig4b.png"}
 
 
 # ---------------------------------------------------------------------------------------------
