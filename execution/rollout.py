@@ -119,6 +119,7 @@ class RolloutJob:
     video_dir: str | None
     recording_id: str
     time_limit_s: float | None = None
+    grasp_slip: float = 0.0
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence) -> tuple[dict[str, Any], float]:
         began = time.perf_counter()
@@ -134,6 +135,8 @@ class RolloutJob:
         try:
             # A task's own time limit unless --time-limit was given (a task may not take one).
             limit = {} if self.time_limit_s is None else {"time_limit_s": self.time_limit_s}
+            if self.grasp_slip > 0:
+                limit["grasp_slip"] = self.grasp_slip
             record = runtime.run_episode(policy, index, seed_seq, self.observer, self.width, self.height,
                                          self.preset, self.render, hooks, **limit)
         finally:
@@ -181,7 +184,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             height: int | None = None, preset: str = "fast", render: bool = True, progress: bool = True,
             observer_model: str | Path | None = None, report: Callable[[str], None] | None = None,
             executor: Executor | None = None, frame_drop: float = 0.0,
-            time_limit_s: float | None = None) -> dict[str, Any]:
+            time_limit_s: float | None = None, grasp_slip: float = 0.0) -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
 
     The episodes run on ``executor`` (default: ``workers`` local processes).
@@ -195,7 +198,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     A policy that watches the camera itself (a :class:`~learning.policies.pretrained.VisualPolicy`,
     the tea's ``maxent`` and ``bc``) runs with ``observer="learned"`` only: it is its own perception.
     ``frame_drop`` loses each frame with that probability before perception sees it;
-    ``time_limit_s`` replaces the task's time limit.
+    ``time_limit_s`` replaces the task's time limit; ``grasp_slip`` makes each grasp fail with
+    that probability (tea: an injected fault, to measure recovery).
     """
     model_dir, out = Path(model_dir), Path(out)
     rerun_path = Path(rerun_path) if rerun_path is not None else None
@@ -206,11 +210,15 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         raise UserError(f"--frame-drop must be in [0, 1], got {frame_drop}")
     if time_limit_s is not None and not 0 < time_limit_s < float("inf"):
         raise UserError(f"--time-limit must be a positive number of seconds, got {time_limit_s}")
-    if time_limit_s is not None:
-        import inspect
+    if not 0.0 <= grasp_slip <= 1.0:
+        raise UserError(f"--grasp-slip must be in [0, 1], got {grasp_slip}")
+    import inspect
 
-        if "time_limit_s" not in inspect.signature(runtime.run_episode).parameters:
-            raise UserError(f"--time-limit: the {task} task sets its own time limit")
+    accepted = inspect.signature(runtime.run_episode).parameters
+    if time_limit_s is not None and "time_limit_s" not in accepted:
+        raise UserError(f"--time-limit: the {task} task sets its own time limit")
+    if grasp_slip > 0 and "grasp_slip" not in accepted:
+        raise UserError(f"--grasp-slip: the {task} task has no grasps to make slip")
     policy = make_policy(model_dir, action_end="reported")
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
@@ -244,6 +252,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
                 "confusion": confusion,
                 "width": width, "height": height, "preset": preset, "render": render, "video": video,
                 "rerun": rerun_path is not None, "frame_drop": frame_drop, "time_limit_s": time_limit_s}
+    if grasp_slip > 0:  # absent at 0, so that runs from before the option resume
+        settings["grasp_slip"] = grasp_slip
     with output_lock(out):
         remove_temporaries(out, out / ".episodes", out / "videos", parts)
         resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
@@ -251,7 +261,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model), frame_drop)
         job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
                          str(parts) if parts else None, str(out / "videos") if video else None, recording_id,
-                         time_limit_s)
+                         time_limit_s, grasp_slip)
 
         seeds = rollout_seeds(seed, episodes)
         records = {i: record for i, (record, _) in resumed.items()}
@@ -276,7 +286,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         successes = sum(e["success"] for e in per_episode)
         info: dict[str, Any] = {
             "task": task, "model": str(model_dir), "policy": policy.type, "observer": observer, "seed": seed,
-            "episodes": episodes, "frame_drop": frame_drop, "time_limit_s": time_limit_s,
+            "episodes": episodes, "frame_drop": frame_drop, "time_limit_s": time_limit_s, "grasp_slip": grasp_slip,
             "confusion": confusion if observer == "noisy" else None,
             "render": {"width": width, "height": height, "preset": preset} if render else None,
             "per_episode": per_episode,

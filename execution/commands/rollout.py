@@ -57,6 +57,9 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int, observers:
     parser.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
                         help="end an episode that has not finished after S simulated seconds (default: the task's, "
                              "tea 300, greeting 45)")
+    parser.add_argument("--grasp-slip", type=probability, default=0.0, metavar="P",
+                        help="tea: make each grasp fail with probability P when the fingers close (an injected "
+                             "fault, to measure how often a seeing policy recovers; default 0)")
     parser.add_argument("--preset", choices=("fast", "full"), default="fast", help="rendering look (default fast)")
     parser.add_argument("--no-render", dest="render", action="store_false",
                         help="do not film the camera: faster; the oracle and noisy observers read the "
@@ -86,5 +89,6 @@ def run(args: argparse.Namespace) -> int:
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
             width=args.width, height=args.height, preset=args.preset, render=args.render,
             observer_model=args.observer_model, frame_drop=args.frame_drop, time_limit_s=args.time_limit,
+            grasp_slip=args.grasp_slip,
             report=print)
     return 0

@@ -59,6 +59,7 @@ FULL: dict[str, dict[str, Any]] = {
     "tea_experiments": {"draws": 5},
     "tea_rollout": {"episodes": 100, "time_limit_s": 300.0},
     "tea_rollout_frame_drop": {"episodes": 20, "frame_drop": 0.2, "time_limit_s": 300.0},
+    "tea_rollout_grasp_slip": {"episodes": 20, "grasp_slip": 0.1, "time_limit_s": 300.0},
     "tea_itbn": {"itbn": {}},
     "greeting_itbn": {"itbn": {}},
     "speed_generation": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
@@ -90,6 +91,7 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
                 "gti": {"encoder_epochs": 2, "cvae_epochs": 100}},
     "tea_rollout": {"episodes": 1},
     "tea_rollout_frame_drop": {"episodes": 1},
+    "tea_rollout_grasp_slip": {"episodes": 1},
     "speed_generation": {"greeting_episodes": 2, "tea_episodes": 1, "raw_seconds": 2.0},
     "speed_latency": {"sessions": 6},
     "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 2.0},  # tea: in speed_tea_decisions
@@ -219,14 +221,17 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                 "--out stages/tea_gti/model; tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model "
                 "--data stages/tea_canonical_data/data", ("tea_canonical_data",), estimate_s=900))
     rollouts = (("tea_canonical_rollout", "tea_canonical_model", 0.0), ("tea_rollout", "tea_model", 0.0),
-                ("tea_rollout_frame_drop", "tea_model", c["tea_rollout_frame_drop"]["frame_drop"]))
+                ("tea_rollout_frame_drop", "tea_model", c["tea_rollout_frame_drop"]["frame_drop"]),
+                ("tea_rollout_grasp_slip", "tea_model", 0.0))
     for name, model, drop in rollouts:
-        stages.append(Stage(name, "tea", _tea_rollout, {**c[name], "frame_drop": drop, "model": model},
+        slip = c[name].get("grasp_slip", 0.0)
+        stages.append(Stage(name, "tea", _tea_rollout,
+                            {**c[name], "frame_drop": drop, "grasp_slip": slip, "model": model},
                             tea_rollout_seed,
                             f"tlfd rollout tea --model stages/{model}/model --observer learned --episodes "
                             f"{c[name]['episodes']} --seed {tea_rollout_seed}"
-                            + (f" --frame-drop {drop:g}" if drop else "") + f" --out stages/{name}",
-                            (model,), estimate_s=100 * c[name]["episodes"]))
+                            + (f" --frame-drop {drop:g}" if drop else "") + (f" --grasp-slip {slip:g}" if slip else "")
+                            + f" --out stages/{name}", (model,), estimate_s=100 * c[name]["episodes"]))
     loop = c["speed_loop"]
     stages += [
         Stage("greeting_itbn", "speed", _itbn, {**c["greeting_itbn"], "task": "greeting"}, 0,
@@ -455,9 +460,9 @@ def _tea_rollout(context: StageContext) -> dict[str, Any]:
     c = context.config
     info = rollout("tea", _model(context, c["model"]), c["episodes"], context.folder, seed=context.seed,
                    workers=context.workers, observer="learned", frame_drop=c["frame_drop"],
-                   time_limit_s=c["time_limit_s"], report=context.report)
+                   time_limit_s=c["time_limit_s"], grasp_slip=c["grasp_slip"], report=context.report)
     return {"policy": info["policy"], "aggregated": info["aggregated"], "orders": info["orders"],
-            "recovery": info["recovery"], "frame_drop": c["frame_drop"],
+            "recovery": info["recovery"], "frame_drop": c["frame_drop"], "grasp_slip": c["grasp_slip"],
             "frames_lost": sum(e.get("frames_lost") or 0 for e in info["per_episode"]),
             "frames_filmed": sum(e.get("frames_filmed") or 0 for e in info["per_episode"])}
 

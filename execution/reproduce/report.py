@@ -214,7 +214,8 @@ def tea_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
     for stage_name, title in (
             ("tea_canonical_rollout", "closed loop, canonical-order demonstrations, learned perception"),
             ("tea_rollout", "closed loop, max-entropy policy, varied-order demonstrations, learned perception"),
-            ("tea_rollout_frame_drop", "the same with frame drops")):
+            ("tea_rollout_frame_drop", "the same with frame drops"),
+            ("tea_rollout_grasp_slip", "the same with grasps that slip (recovery)")):
         stage = records.get(stage_name)
         if stage is None:
             continue
@@ -230,6 +231,11 @@ def tea_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
         if stage.results["frame_drop"]:
             text += f"; {lost[0]} of {lost[1]} frames lost" if lost[1] else ""
             title = f"{title} (--frame-drop {stage.results['frame_drop']:g})"
+        if stage.results.get("grasp_slip"):
+            recovery = stage.results["recovery"]
+            text += (f"; {recovery['episodes_with_failed_skill']} episode(s) with a failed skill, "
+                     f"{recovery['recovered']} of them recovered")
+            title = f"{title} (--grasp-slip {stage.results['grasp_slip']:g})"
         figures.append(_figure(f"mss.{stage_name}", "tea", stage, title, successes / a["n_episodes"], text,
                                data="eval_info.json"))
     return figures

@@ -12,7 +12,8 @@ A skill that fails ends the rollout of a policy that is only told its actions' e
 it cannot tell a failed action from a done one. A policy that sees (a
 :class:`~learning.policies.pretrained.VisualPolicy`) chooses again from what it now sees, and the
 episode goes on until a terminal sub-task's skill succeeds or the time limit; ``recovered`` marks an
-episode that succeeded after a failed skill.
+episode that succeeded after a failed skill. ``grasp_slip`` (``tlfd rollout tea --grasp-slip P``)
+makes grasps fail at random (:class:`~sim.tasks.tea.world.TeaWorld`), to measure that recovery.
 """
 
 from __future__ import annotations
@@ -48,10 +49,11 @@ class TeaSession:
     def __init__(self, layout_rng: np.random.Generator, rng: np.random.Generator, window_frames: int,
                  stride_frames: int, width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
                  max_duration_s: float = 300.0, tail_s: float = 0.5, camera: str = CAMERA,
-                 stop_on_failure: bool = True):
+                 stop_on_failure: bool = True, grasp_slip: float = 0.0,
+                 fault_rng: np.random.Generator | None = None):
         self.fps = PERCEPTION_FPS
         self.stop_on_failure = stop_on_failure
-        self.world = TeaWorld(layout_rng, rng)
+        self.world = TeaWorld(layout_rng, rng, grasp_slip=grasp_slip, fault_rng=fault_rng)
         self.initial_object_poses = self.world.object_poses()
         self.renderer = SceneRenderer(self.world.model, width, height, preset) if render else None
         self.camera = camera
@@ -167,19 +169,22 @@ class TeaSession:
 
 def run_tea_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
-                    hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None) -> dict[str, Any]:
+                    hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None,
+                    grasp_slip: float = 0.0) -> dict[str, Any]:
     """One tea rollout under ``policy``; returns its ``per_episode`` record.
 
-    ``seed_seq`` gives the placement, the world's and the observer's randomness (three streams).
+    ``seed_seq`` gives the placement, the world's, the observer's and the injected faults'
+    randomness (four streams; the first three are those of a ``spawn(3)``).
     """
     from learning.policies.pretrained import VisualPolicy
 
-    layout_seq, world_seq, observer_seq = seed_seq.spawn(3)
+    layout_seq, world_seq, observer_seq, fault_seq = seed_seq.spawn(4)
     spec = policy.windows
     session = TeaSession(np.random.default_rng(layout_seq), np.random.default_rng(world_seq), spec.window_frames,
                          spec.stride_frames, width, height, preset, render,
                          TeaMakingEnv.max_duration_s if max_duration_s is None else max_duration_s,
-                         stop_on_failure=not isinstance(policy, VisualPolicy))
+                         stop_on_failure=not isinstance(policy, VisualPolicy), grasp_slip=grasp_slip,
+                         fault_rng=np.random.default_rng(fault_seq))
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     world = session.world
     errors = [[r.tracking_error_mean_m, r.tracking_error_max_m] for r in session.results if r.end_s > r.start_s]
@@ -279,8 +284,10 @@ class TeaRuntime(TaskRuntime):
 
     def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
-                    hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
-        return run_tea_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks, time_limit_s)
+                    hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None,
+                    grasp_slip: float = 0.0) -> dict[str, Any]:
+        return run_tea_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks, time_limit_s,
+                               grasp_slip)
 
     def summarise(self, per_episode: list[dict[str, Any]]) -> dict[str, Any]:
         """The orders the rollouts performed (each with its successes), and how often a failed skill

@@ -184,6 +184,7 @@ TINY_ALL = {
                                                    "frames_per_segment": 4, "cvae_epochs": 20, "threads": 1}},
     "tea_rollout": {"episodes": 1, "time_limit_s": 60.0},
     "tea_rollout_frame_drop": {"episodes": 1, "time_limit_s": 60.0},
+    "tea_rollout_grasp_slip": {"episodes": 1, "time_limit_s": 60.0},
     "speed_perception": {"windows": 3, "episodes": 1, "raw_seconds": 0.5},
     "speed_tea_decisions": {"episodes": 1, "raw_seconds": 0.5},
 }
@@ -202,7 +203,7 @@ def test_every_section_runs_end_to_end_on_a_tiny_configuration(tmp_path):
     ids = {f["id"] for f in json.loads((out / "results.json").read_text())["figures"]}
     assert {"trlfd.vi_a.session", "trlfd.vi_b.closed_loop", "trlfd.table_i.drlfd.all", "drqn.loo.mean",
             "mss.table_i.40%", "mss.varied.table_i.40%", "mss.gti.gti", "mss.tea_canonical_rollout",
-            "mss.tea_rollout_frame_drop", "speed.loop.greeting",
+            "mss.tea_rollout_frame_drop", "mss.tea_rollout_grasp_slip", "speed.loop.greeting",
             "speed.latency.perception", "speed.loop.greeting_learned", "speed.loop.tea_learned"} <= ids
     assert {p.name for p in (out / "plots").iterdir()} >= {"trlfd_confusion.png", "trlfd_table_i.png",
                                                             "drqn_folds.png", "mss_fig4a.png", "mss_fig5.png",

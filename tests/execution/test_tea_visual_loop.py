@@ -109,6 +109,28 @@ def test_frame_drop_one_times_out_without_a_decision(trained, tmp_path, capsys):
     assert stopped.value.code == 2 and "--frame-drop" in capsys.readouterr().err
 
 
+def test_grasp_slip_fails_the_grasps_and_a_seeing_policy_goes_on_choosing(trained, tmp_path, capsys):
+    _, root = trained
+    out = tmp_path / "r"
+    assert main(["rollout", "tea", "--model", str(root / "maxent"), "--observer", "learned", "--episodes", "1",
+                 "--grasp-slip", "1.0", "--time-limit", "12", "--out", str(out)]) == 0
+    info = json.loads((out / "eval_info.json").read_text())
+    episode = info["per_episode"][0]
+    # Both learned sub-tasks grasp (the knob, the pitcher): every attempt fails, at a grasp or at a
+    # precondition that an earlier slip left unmet (a pitcher knocked over), and the policy, which
+    # sees rather than being told, goes on choosing until the time limit.
+    assert len(episode["actions"]) >= 2 and len(episode["failed_skills"]) == len(episode["actions"])
+    assert "slipped" in episode["failed_skills"][0][1]
+    assert all("slipped" in reason or reason.startswith("precondition") for _, reason in episode["failed_skills"])
+    assert not episode["success"] and not episode["recovered"] and episode["failure"].startswith("no turn_off_oven")
+    assert info["grasp_slip"] == 1.0 and info["recovery"] == {"episodes_with_failed_skill": 1, "recovered": 0}
+    # Out of range, or on a task with no grasps: one line, exit 2.
+    with pytest.raises(SystemExit) as stopped:
+        main(["rollout", "tea", "--model", str(root / "maxent"), "--observer", "learned", "--episodes", "1",
+              "--grasp-slip", "2", "--out", str(tmp_path / "o")])
+    assert stopped.value.code == 2 and "--grasp-slip" in capsys.readouterr().err
+
+
 def test_the_bc_baseline_reads_the_same_features_and_state(trained, tmp_path):
     import shutil
 

@@ -180,3 +180,18 @@ def test_a_skill_that_fails_midway_stops_there_and_the_next_one_runs():
     assert not result.success and "grasp failed" in result.reason and result.end_s > result.start_s
     world.idle(0.5)
     check_skill(world, "turn_on_oven", ())
+
+
+def test_an_injected_grasp_slip_fails_the_grasp_and_the_same_skill_then_runs_from_where_it_stopped():
+    # `tlfd rollout tea --grasp-slip P`: the fault that measures recovery. After it the arm stands by
+    # the teabag with empty fingers; trying the same skill again from there must be able to succeed.
+    world = TeaWorld(grasp_slip=1.0)
+    result = world.run_skill("add_teabag")
+    assert not result.success and "slipped" in result.reason and result.end_s > result.start_s
+    assert not world.task_state()["add_teabag"]
+    assert all(held_body(world.model, world.data, arm) is None for arm in ("left", "right"))
+    world.grasp_slip = 0.0
+    world.idle(0.5)
+    check_skill(world, "add_teabag", ())
+    with pytest.raises(ValueError, match="grasp_slip"):
+        TeaWorld(grasp_slip=1.5)

@@ -27,6 +27,10 @@ follow it. A skill that runs to the end succeeds when its effect holds in the ta
 are weld equalities switched on when the fingers have closed on the object (see
 :func:`sim.tasks.tea.scene.attach_grasp`); they are switched off when the gripper opens. A failed
 skill keeps what it holds.
+
+``grasp_slip`` injects a fault for tests of recovery: each grasp fails with that probability when
+the fingers close (drawn from ``fault_rng``), and the skill stops there as when they close on
+nothing. With the default 0 nothing is drawn and the world is as without it.
 """
 
 from __future__ import annotations
@@ -165,7 +169,12 @@ class TeaWorld:
     TICKS_PER_SOLVE = 5  # one IK solve per 5 ticks: 50 Hz (see the module docstring)
 
     def __init__(self, layout_rng: np.random.Generator | None = None, rng: np.random.Generator | None = None,
-                 tracker_config: TrackerConfig = TrackerConfig()):
+                 tracker_config: TrackerConfig = TrackerConfig(), grasp_slip: float = 0.0,
+                 fault_rng: np.random.Generator | None = None):
+        if not 0.0 <= grasp_slip <= 1.0:
+            raise ValueError(f"grasp_slip {grasp_slip} outside 0 .. 1")
+        self.grasp_slip = grasp_slip
+        self._fault_rng = fault_rng if fault_rng is not None else np.random.default_rng(1)
         self.model = build_tea_spec(layout_rng).compile()
         self.data = mujoco.MjData(self.model)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -418,7 +427,7 @@ class TeaWorld:
                 release_grasp(self.model, self.data, arm)
                 self._held_opening[arm] = GRIPPER_CLOSED
             if segment.grasp:
-                miss = self._grasp_miss(arm, segment.grasp)
+                miss = self._grasp_miss(arm, segment.grasp) or self._slipped()
                 if miss:
                     return f"grasp failed at keyframe {segment.index} ({segment.note!r}): {miss}"
                 attach_grasp(self.model, self.data, arm, segment.grasp)
@@ -464,6 +473,12 @@ class TeaWorld:
                 target = mink.SE3.from_rotation_and_translation(target.rotation(), target.translation() + offset)
             self._targets[arm] = target
             self._gripper[arm] = gripper
+
+    def _slipped(self) -> str:
+        """The injected fault of ``grasp_slip``: why this grasp fails, or empty (nothing drawn at 0)."""
+        if self.grasp_slip > 0 and self._fault_rng.random() < self.grasp_slip:
+            return f"the grasp slipped (an injected fault, probability {self.grasp_slip:g})"
+        return ""
 
     def _grasp_miss(self, arm: str, body: str) -> str:
         """Why the ``arm`` gripper's pads do not hold ``body`` (empty when both touch it)."""
