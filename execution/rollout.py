@@ -133,12 +133,15 @@ class RolloutJob:
         if self.video_dir is not None:
             hooks.append(VideoHook(Path(self.video_dir) / f"episode_{index:06d}.mp4", self.width, self.height))
         try:
-            # A task's own time limit unless --time-limit was given (a task may not take one).
-            limit = {} if self.time_limit_s is None else {"time_limit_s": self.time_limit_s}
+            # The task's own options where they were asked for (a task may take neither): a time
+            # limit other than its own, and an injected grasp failure.
+            options: dict[str, float] = {}
+            if self.time_limit_s is not None:
+                options["time_limit_s"] = self.time_limit_s
             if self.grasp_slip > 0:
-                limit["grasp_slip"] = self.grasp_slip
+                options["grasp_slip"] = self.grasp_slip
             record = runtime.run_episode(policy, index, seed_seq, self.observer, self.width, self.height,
-                                         self.preset, self.render, hooks, **limit)
+                                         self.preset, self.render, hooks, **options)
         finally:
             if recorder is not None:
                 recorder.close()

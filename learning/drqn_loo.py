@@ -9,7 +9,10 @@ abort); the random policy picks one of the same actions uniformly, so its accura
 :func:`leave_one_participant_out` trains one DRQN per participant on everyone else's sessions
 (with the model folder's configuration) and scores it on that participant's decision points; every
 fold is written to ``OUT/folds/<participant>.json`` as it finishes, so that a rerun resumes after
-the last finished fold (a fold saved under another configuration or dataset is redone).
+the last finished fold (a fold saved under another configuration or dataset is redone). The folds
+are the jobs of an executor (:mod:`formats.executors`: here, a pool of local processes, or Ray),
+each fold depending on its participant only (the DRQN seeds itself from its configuration), so the
+folds' figures are the same wherever and in whatever order they run.
 :func:`held_out_decisions` scores a trained model on its own held-out participants.
 """
 
@@ -26,6 +29,7 @@ import numpy as np
 
 from formats.atomic import write_json_atomic
 from formats.errors import DatasetError, UserError
+from formats.executors import Executor, LocalExecutor
 from formats.jsonfile import read_json_object
 from learning.dataset import load_dataset, split_key
 from learning.drqn_features import ACTIONS, ListeningWindow, admissible
@@ -66,14 +70,16 @@ def _drqn_model(model_dir: Path) -> None:
 
 def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds: int | None = None,
                               out_dir: str | Path | None = None, report: Callable[[str], None] | None = None,
-                              progress: bool = True) -> dict[str, Any]:
+                              progress: bool = True, executor: Executor | None = None) -> dict[str, Any]:
     """Leave-one-participant-out over the participants of ``data_dir`` (the first ``folds`` of them,
     in sorted order, when given) with the configuration of the DRQN in ``model_dir``; writes
     ``metrics.json`` and ``loo_folds.png`` (when matplotlib is installed) into ``out_dir``
-    (default ``MODEL/eval-loo``). Returns the metrics."""
+    (default ``MODEL/eval-loo``). The folds run on ``executor`` (default: one after another, here).
+    Returns the metrics."""
     from tqdm import tqdm
 
     model_dir, data_dir = Path(model_dir), Path(data_dir)
+    executor = executor or LocalExecutor(1)
     _drqn_model(model_dir)
     config = DrqnConfig.load(model_dir / "config.json")
     task = read_json_object(model_dir / "model.json", UserError).get("task", "greeting")
@@ -102,24 +108,23 @@ def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds
     pending = [g for g in chosen if g not in results]
     if report is not None and results:
         report(f"resuming: {len(results)} of {len(chosen)} folds done in {out / 'folds'}")
-    windows = dataset_windows(episodes, dataset.fps, config, "read listening windows" if progress else None) \
-        if pending else []
     bar = tqdm(total=len(chosen), initial=len(results), desc="leave-one-participant-out", unit="fold",
                disable=not progress)
-    for group in pending:
-        began = time.perf_counter()
-        train = [w for w in windows if w.group != group]
-        test = [w for w in windows if w.group == group]
-        max_prompts = max_prompts_in([e for e in episodes if split_key(e) != group])
-        network, log = fit_drqn(train, config, max_prompts, progress=f"fold {group}" if progress else None)
-        record = {"participant": group, **score_decisions(network, test, max_prompts),
-                  "train_windows": len(train), "seconds": round(time.perf_counter() - began, 3),
-                  "training": log, "fingerprint": fingerprint}
+
+    def finished(group: str, record: dict[str, Any]) -> None:
+        record = {**record, "fingerprint": fingerprint}
         write_json_atomic(out / "folds" / f"{group}.json", record)
         results[group] = record
         bar.update(1)
         bar.set_postfix(participant=group, accuracy=f"{record['accuracy']:.3f}")
-    bar.close()
+
+    # A fold's own bars only where the folds run here, one after another (workers' would interleave).
+    inner = progress and isinstance(executor, LocalExecutor) and executor.workers == 1
+    try:
+        executor.run_each(run_fold, {g: (str(model_dir), str(data_dir), g, inner) for g in pending}, finished)
+    finally:
+        bar.close()
+        _WINDOWS.clear()
     metrics = summarise_folds([results[g] for g in chosen], len(groups))
     metrics.update({"task": task, "model": str(model_dir), "data": str(data_dir), "config": config.to_dict()})
     write_json_atomic(out / "metrics.json", metrics)
@@ -128,6 +133,38 @@ def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds
         report(format_folds(metrics))
         report(f"metrics: {out / 'metrics.json'}" + (f"; plot: {png}" if png else "; no plot (matplotlib is not installed)"))
     return metrics
+
+
+# What a process has read of a dataset, by (dataset folder, configuration): its successful sessions,
+# their listening windows and its frame rate; a worker that runs several folds reads the dataset once.
+_WINDOWS: dict[tuple[str, str], tuple[list[Any], list[ListeningWindow], float]] = {}
+
+
+def run_fold(model_dir: str, data_dir: str, group: str, progress: bool = False) -> dict[str, Any]:
+    """One fold, as an executor's job: the DRQN of ``model_dir``'s configuration trained on every
+    participant of ``data_dir`` but ``group``, scored at ``group``'s decision points."""
+    import json
+
+    began = time.perf_counter()
+    config = DrqnConfig.load(Path(model_dir) / "config.json")
+    key = (str(Path(data_dir).resolve()), json.dumps(config.to_dict(), sort_keys=True))
+    if key not in _WINDOWS:
+        task = read_json_object(Path(model_dir) / "model.json", UserError).get("task", "greeting")
+        dataset = load_dataset(data_dir, task)
+        episodes = [e for e in dataset.episodes if e.success]
+        fps = float(dataset.fps)
+        windows = dataset_windows(episodes, fps, dataclasses.replace(config, fps=fps),
+                                  "read listening windows" if progress else None)
+        _WINDOWS.clear()  # one dataset at a time
+        _WINDOWS[key] = (episodes, windows, fps)
+    episodes, windows, fps = _WINDOWS[key]
+    config = dataclasses.replace(config, fps=fps)
+    train = [w for w in windows if w.group != group]
+    test = [w for w in windows if w.group == group]
+    max_prompts = max_prompts_in([e for e in episodes if split_key(e) != group])
+    network, log = fit_drqn(train, config, max_prompts, progress=f"fold {group}" if progress else None)
+    return {"participant": group, **score_decisions(network, test, max_prompts),
+            "train_windows": len(train), "seconds": round(time.perf_counter() - began, 3), "training": log}
 
 
 def summarise_folds(folds: Sequence[dict[str, Any]], participants: int) -> dict[str, Any]:

@@ -15,6 +15,10 @@ The features themselves are learned once, from every training demonstrator (``tl
 --features``); only the policies see fewer demonstrations in Fig. 4b and 5. Each point with fewer
 demonstrations than all is the mean over ``draws`` random subsets (seeded). Accuracy is the
 paper's: correctly chosen next sub-tasks over sub-tasks executed.
+
+The sweep's cells (one policy fitted on one subset of demonstrations and features, scored on the
+held-out ones) are the jobs of an executor (:mod:`formats.executors`: local processes or Ray); the
+subsets are drawn here, before any cell runs, so the figures are the same wherever the cells run.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from formats.atomic import write_json_atomic
+from formats.executors import Executor, LocalExecutor
 from learning.perception.modeling_itr import FeatureModel
 from learning.tea_decisions import Decisions, accuracy, all_decisions, fit_policy
 
@@ -41,10 +46,20 @@ def _subsets(episodes: Sequence[int], size: int, draws: int, rng: np.random.Gene
     return [sorted(rng.choice(episodes, size=size, replace=False).tolist()) for _ in range(draws)]
 
 
+def score_cell(kind: str, fit_on: Decisions, features: Sequence[int], classes: int, l2: float, seed: int,
+               evaluate_on: Decisions) -> float:
+    """One cell of the sweep, as an executor's job: the accuracy on ``evaluate_on`` of a ``kind`` policy
+    fitted on ``fit_on`` over ``features``."""
+    return accuracy(fit_policy(kind, fit_on, features, classes, l2=l2, seed=seed), evaluate_on, features)
+
+
 def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out: Path, draws: int = 5,
                     seed: int = 0, l2: float = 1e-2, report: Callable[[str], None] | None = None,
-                    progress: bool = True) -> dict[str, Any]:
-    """Every experiment of the module's docstring; writes ``out/experiments.json`` and the plots."""
+                    progress: bool = True, executor: Executor | None = None) -> dict[str, Any]:
+    """Every experiment of the module's docstring, the sweep's cells on ``executor`` (default: here,
+    one after another); writes ``out/experiments.json`` and the plots."""
+    from tqdm import tqdm
+
     say = report or (lambda line: None)
     split = model.record["split"]
     train_ids = [i for i in split["train_episodes"] if i in episodes_by_index]
@@ -58,29 +73,48 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
     rankings = {kind: model.record["rankings"][kind]["overall"] for kind in ("temporal", "spatial")}
     rng = np.random.default_rng(seed)
 
-    def score(kind: str, fit_on: Decisions, features: Sequence[int], evaluate_on: Decisions = test) -> float:
-        return accuracy(fit_policy(kind, fit_on, features, classes, l2=l2, seed=seed), evaluate_on, features)
-
     top = min(TOP, model.config.bottleneck)
     results: dict[str, Any] = {"held_out_decisions": len(test), "training_demonstrations": len(train_ids),
                                "held_out_demonstrations": len(test_ids), "test_demonstrators": split["test"],
                                "top": top, "draws": draws, "l2": l2}
     counts = [n for n in FEATURE_COUNTS if n <= model.config.bottleneck]
-    results["fig4a"] = {kind: {str(n): score("maxent", train, rankings[kind][:n]) for n in counts}
-                        for kind in rankings}
-    say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): " + "; ".join(
-        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4a"].items()))
-
+    # Every cell, keyed (figure, series, x, draw); the subsets drawn in the same order as ever.
+    cells: dict[tuple[str, str, str, int], tuple[Any, ...]] = {}
+    for kind in rankings:
+        for n in counts:
+            cells[("fig4a", kind, str(n), 0)] = ("maxent", train, rankings[kind][:n], classes, l2, seed, test)
     demo_counts = sorted({min(n, len(train_ids)) for n in DEMO_COUNTS})
-    fig4b: dict[str, dict[str, float]] = {kind: {} for kind in rankings}
-    fig5: dict[str, dict[str, float]] = {"maxent": {}, "bc": {}}
     for n in demo_counts:
         subsets = _subsets(train_ids, n, draws, rng)
-        for kind in rankings:
-            fig4b[kind][str(n)] = float(np.mean([score("maxent", train.of(s), rankings[kind][:top]) for s in subsets]))
-        for policy in fig5:
-            fig5[policy][str(n)] = float(np.mean([score(policy, train.of(s), rankings["temporal"][:top])
-                                                  for s in subsets]))
+        for d, subset in enumerate(subsets):
+            fit_on = train.of(subset)
+            for kind in rankings:
+                cells[("fig4b", kind, str(n), d)] = ("maxent", fit_on, rankings[kind][:top], classes, l2, seed, test)
+            for policy in ("maxent", "bc"):
+                cells[("fig5", policy, str(n), d)] = (policy, fit_on, rankings["temporal"][:top], classes, l2, seed,
+                                                      test)
+    scores: dict[tuple[str, str, str, int], float] = {}
+    bar = tqdm(total=len(cells), desc="experiment cells", unit="cell", disable=not progress)
+
+    def finished(key: tuple[str, str, str, int], value: float) -> None:
+        scores[key] = value
+        bar.update(1)
+
+    try:
+        (executor or LocalExecutor(1)).run_each(score_cell, cells, finished)
+    finally:
+        bar.close()
+
+    def figure(name: str, series: Sequence[str], xs: Sequence[int]) -> dict[str, dict[str, float]]:
+        """The mean over draws of each (series, x) of a figure, in the order of ``xs``."""
+        return {s: {str(n): float(np.mean([v for (f, s2, x, _), v in sorted(scores.items())
+                                           if f == name and s2 == s and x == str(n)]))
+                    for n in xs} for s in series}
+
+    results["fig4a"] = figure("fig4a", list(rankings), counts)
+    say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): " + "; ".join(
+        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4a"].items()))
+    fig4b, fig5 = figure("fig4b", list(rankings), demo_counts), figure("fig5", ("maxent", "bc"), demo_counts)
     results["fig4b"], results["fig5"] = fig4b, fig5
     say(f"Fig. 4b (maxent, top {top}): " + "; ".join(
         f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in fig4b.items()))

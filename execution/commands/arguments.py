@@ -40,19 +40,25 @@ def output_dir(text: str) -> Path:
     return path
 
 
-def add_executor_arguments(parser: argparse.ArgumentParser, outcome: str) -> None:
-    """``--workers``, ``--executor`` and ``--address``: where a command's episodes run (read back
-    with :func:`executor_from`); ``outcome`` names what stays the same whatever runs them."""
+def add_executor_arguments(parser: argparse.ArgumentParser, outcome: str, jobs: str = "episodes") -> None:
+    """``--workers``, ``--executor`` and ``--address``: where a command's ``jobs`` (episodes, folds,
+    cells) run (read back with :func:`executor_from`); ``outcome`` names what stays the same
+    whatever runs them."""
     parser.add_argument("--workers", type=positive_int, default=None,
-                        help=f"episodes run at once; {outcome} the same for any number "
+                        help=f"{jobs} run at once; {outcome} the same for any number "
                              "(default 1; with --executor ray, this machine's cores)")
     parser.add_argument("--executor", choices=tuple(EXECUTORS), default="local",
-                        help="where the episodes run: local processes, or Ray tasks on this machine or on a "
+                        help=f"where the {jobs} run: local processes, or Ray tasks on this machine or on a "
                              "cluster (pip install 'temporal-lfd[ray]') (default local)")
     parser.add_argument("--address", metavar="ADDR", default=None,
                         help="with --executor ray: an existing Ray cluster (ray://HEAD:10001, or HEAD:6379 from "
                              "one of its nodes); its nodes need the project installed and the output folder "
                              "at the same path")
+
+
+def executor_asked(args: argparse.Namespace) -> bool:
+    """Whether the command line named ``--executor``, ``--workers`` or ``--address`` other than the defaults."""
+    return args.executor != "local" or args.workers is not None or args.address is not None
 
 
 def executor_from(args: argparse.Namespace) -> Executor:

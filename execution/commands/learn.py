@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import non_negative_int, output_dir, positive_int
+from execution.commands.arguments import (add_executor_arguments, executor_asked, executor_from, non_negative_int,
+                                          output_dir, positive_int)
 
 
 def register(subparsers) -> None:
@@ -80,6 +81,7 @@ def register(subparsers) -> None:
                                "demonstrator's at that participant's decision points; resumes fold by fold")
     evaluate.add_argument("--folds", type=positive_int, default=None,
                           help="with --loo: only the first K participants (sorted) as folds, for a quick look")
+    add_executor_arguments(evaluate, "the figures are", jobs="the folds (--loo) or sweep cells (--experiments)")
     evaluate.set_defaults(func=run_evaluate)
 
 
@@ -121,13 +123,16 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.folds is not None and not args.loo:
         raise UserError("--folds goes with --loo")
+    if executor_asked(args) and not (args.loo or args.experiments):
+        raise UserError("--executor, --workers and --address run the folds of --loo or the cells of --experiments")
     if args.frame_loss is not None or args.experiments:
         return _evaluate_features(args)
     if args.loo or model_type(args.model) == "drqn":
         from learning.drqn_loo import held_out_decisions, leave_one_participant_out
 
         if args.loo:
-            leave_one_participant_out(args.model, args.data, args.folds, args.out, report=print)
+            leave_one_participant_out(args.model, args.data, args.folds, args.out, report=print,
+                                      executor=executor_from(args))
         else:
             held_out_decisions(args.model, args.data, args.split, args.out, report=print)
         return 0
@@ -157,7 +162,8 @@ def _evaluate_features(args: argparse.Namespace) -> int:
     if args.experiments:
         out = args.out or args.model / "eval-experiments"
         model = FeatureModel.load(args.model / "features")
-        run_experiments(model, {e.index: e for e in dataset.episodes if e.success}, out, report=print)
+        run_experiments(model, {e.index: e for e in dataset.episodes if e.success}, out, report=print,
+                        executor=executor_from(args))
         print(f"experiments: {out / 'experiments.json'}")
     if args.frame_loss is not None:
         metrics = evaluate_policies(args.model, [e for e in dataset.episodes if e.success], args.frame_loss)

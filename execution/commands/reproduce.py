@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import non_negative_int, output_dir, positive_int
+from execution.commands.arguments import add_executor_arguments, executor_from, non_negative_int, output_dir
 
 
 def register(subparsers) -> None:
@@ -23,8 +23,7 @@ def register(subparsers) -> None:
                         help=f"run only these sections and their upstream stages ({', '.join(SECTIONS)})")
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="the seed every dataset's and rollout's own seed is derived from (default 0)")
-    parser.add_argument("--workers", type=positive_int, default=1,
-                        help="episodes generated or rolled out at once (default 1); results are the same for any")
+    add_executor_arguments(parser, "the results are", jobs="the stages' episodes, folds and sweep cells")
     parser.add_argument("--config", type=Path, default=None,
                         help="a JSON file {stage: {field: value}} of counts over the defaults (or --quick's)")
     parser.set_defaults(func=run)
@@ -35,7 +34,9 @@ def run(args: argparse.Namespace) -> int:
 
     argv = [f"--out {args.out}"] + (["--quick"] if args.quick else []) \
         + ([f"--only {' '.join(args.only)}"] if args.only else []) \
-        + [f"--seed {args.seed}", f"--workers {args.workers}"] + ([f"--config {args.config}"] if args.config else [])
-    reproduce(args.out, quick=args.quick, only=args.only, seed=args.seed, workers=args.workers,
+        + [f"--seed {args.seed}"] + ([f"--workers {args.workers}"] if args.workers is not None else []) \
+        + ([f"--executor {args.executor}"] if args.executor != "local" else []) \
+        + ([f"--address {args.address}"] if args.address else []) + ([f"--config {args.config}"] if args.config else [])
+    reproduce(args.out, quick=args.quick, only=args.only, seed=args.seed, executor=executor_from(args),
               config_path=args.config, argv=argv)
     return 0

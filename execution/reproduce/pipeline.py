@@ -197,11 +197,11 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
     ]
     for order, prefix in (("canonical", "tea_canonical"), ("varied", "tea")):
         data = c[f"{prefix}_data"]
+        data_seed = canonical_seed if order == "canonical" else tea_seed
         stages += [
-            Stage(f"{prefix}_data", "tea", _tea_data, {**data, "order": order},
-                  canonical_seed if order == "canonical" else tea_seed,
+            Stage(f"{prefix}_data", "tea", _tea_data, {**data, "order": order}, data_seed,
                   f"tlfd generate tea --order {order} --episodes {data['episodes']} "
-                  f"--seed {canonical_seed if order == 'canonical' else tea_seed} {size.format(**data)} "
+                  f"--seed {data_seed} {size.format(**data)} "
                   + (f"--demonstrators {data['demonstrators']} " if data["demonstrators"] != 4 else "")
                   + (f"--subtasks {data['subtasks']} " if data["subtasks"] != 7 else "")
                   + f"--out stages/{prefix}_data/data", estimate_s=40 * data["episodes"]),
@@ -220,11 +220,10 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                 "tlfd train tea --features --policy gti --data stages/tea_canonical_data/data "
                 "--out stages/tea_gti/model; tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model "
                 "--data stages/tea_canonical_data/data", ("tea_canonical_data",), estimate_s=900))
-    rollouts = (("tea_canonical_rollout", "tea_canonical_model", 0.0), ("tea_rollout", "tea_model", 0.0),
-                ("tea_rollout_frame_drop", "tea_model", c["tea_rollout_frame_drop"]["frame_drop"]),
-                ("tea_rollout_grasp_slip", "tea_model", 0.0))
-    for name, model, drop in rollouts:
-        slip = c[name].get("grasp_slip", 0.0)
+    rollouts = (("tea_canonical_rollout", "tea_canonical_model"), ("tea_rollout", "tea_model"),
+                ("tea_rollout_frame_drop", "tea_model"), ("tea_rollout_grasp_slip", "tea_model"))
+    for name, model in rollouts:
+        drop, slip = c[name].get("frame_drop", 0.0), c[name].get("grasp_slip", 0.0)  # the stresses it has
         stages.append(Stage(name, "tea", _tea_rollout,
                             {**c[name], "frame_drop": drop, "grasp_slip": slip, "model": model},
                             tea_rollout_seed,
@@ -305,7 +304,7 @@ def _greeting_data(context: StageContext) -> dict[str, Any]:
 
     c = context.config
     metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
-                              seed=context.seed, workers=context.workers, width=c["width"], height=c["height"])
+                              seed=context.seed, executor=context.executor, width=c["width"], height=c["height"])
     return _dataset_summary(metas, "participant")
 
 
@@ -314,7 +313,7 @@ def _drqn_data(context: StageContext) -> dict[str, Any]:
 
     c = context.config
     metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
-                              seed=context.seed, workers=context.workers, width=c["width"], height=c["height"],
+                              seed=context.seed, executor=context.executor, width=c["width"], height=c["height"],
                               max_prompts=2, depth=True)
     return _dataset_summary(metas, "participant")
 
@@ -323,7 +322,7 @@ def _tea_data(context: StageContext) -> dict[str, Any]:
     from sim.tasks.tea.dataset import generate_tea
 
     c = context.config
-    metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, workers=context.workers,
+    metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, executor=context.executor,
                          width=c["width"], height=c["height"], order=c["order"], demonstrators=c["demonstrators"],
                          subtasks=c["subtasks"])
     return _dataset_summary(metas, "demonstrator")
@@ -381,7 +380,7 @@ def _greeting_rollout(context: StageContext) -> dict[str, Any]:
     observer = {"oracle": "oracle", "drqn": "oracle"}.get(c["observer"], "learned")
     observer_model = _model(context, "greeting_model") if c["observer"] == "reactive" else None
     info = rollout("greeting", _model(context, c["model"]), c["episodes"], context.folder, seed=context.seed,
-                   workers=context.workers, observer=observer, observer_model=observer_model,
+                   executor=context.executor, observer=observer, observer_model=observer_model,
                    width=c["width"], height=c["height"], report=context.report)
     timing = read_json_object(context.folder / "timing.json", UserError)
     return {"policy": info["policy"], "observer": info["observer"], "aggregated": info["aggregated"],
@@ -402,7 +401,8 @@ def _drqn_loo(context: StageContext) -> dict[str, Any]:
     from learning.drqn_loo import leave_one_participant_out
 
     leave_one_participant_out(_model(context, "drqn_model"), _data(context, "drqn_data"),
-                              context.config["folds"] or None, context.folder, report=context.report)
+                              context.config["folds"] or None, context.folder, report=context.report,
+                              executor=context.executor)
     metrics = read_json_object(context.folder / "metrics.json", UserError)
     return {key: metrics[key] for key in ("participants", "folds", "mean_accuracy", "std_accuracy",
                                           "random_mean_accuracy", "pooled_accuracy", "best_fold", "worst_fold",
@@ -415,7 +415,7 @@ def _tea_model(context: StageContext) -> dict[str, Any]:
     from learning.policies.factory import policy_class
 
     c = context.config
-    name = c["data"].replace("_data", "_model")
+    name = context.name
     model = train_model("tea", _data(context, c["data"]), context.folder / "model",
                         _config(type(policy_class("maxent").default_config()), c["maxent"], f"{name}.maxent"),
                         report=context.report, policy="maxent", features=True,
@@ -436,7 +436,8 @@ def _tea_experiments(context: StageContext) -> dict[str, Any]:
 
     model = FeatureModel.load(_model(context, context.config["model"]) / "features")
     episodes = {e.index: e for e in _tea_episodes(_data(context, context.config["data"]))}
-    results = run_experiments(model, episodes, context.folder, draws=context.config["draws"], report=context.report)
+    results = run_experiments(model, episodes, context.folder, draws=context.config["draws"], report=context.report,
+                              executor=context.executor)
     return {key: value for key, value in results.items() if key != "plots"}
 
 
@@ -459,7 +460,7 @@ def _tea_rollout(context: StageContext) -> dict[str, Any]:
 
     c = context.config
     info = rollout("tea", _model(context, c["model"]), c["episodes"], context.folder, seed=context.seed,
-                   workers=context.workers, observer="learned", frame_drop=c["frame_drop"],
+                   executor=context.executor, observer="learned", frame_drop=c["frame_drop"],
                    time_limit_s=c["time_limit_s"], grasp_slip=c["grasp_slip"], report=context.report)
     return {"policy": info["policy"], "aggregated": info["aggregated"], "orders": info["orders"],
             "recovery": info["recovery"], "frame_drop": c["frame_drop"], "grasp_slip": c["grasp_slip"],

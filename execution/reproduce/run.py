@@ -12,6 +12,7 @@ from execution.reproduce.report import collect, draw_plots, write_report, write_
 from execution.reproduce.stages import check_config_overrides, code_version, run_stages, with_upstream
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
+from formats.executors import Executor, resolve_executor
 from formats.jsonfile import read_json
 from formats.locking import output_lock
 
@@ -34,16 +35,19 @@ def changed_counts(configs: dict[str, dict[str, Any]]) -> dict[str, dict[str, li
 
 def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None = None, seed: int = 0,
               workers: int = 1, config_path: str | Path | None = None, progress: bool = True,
-              report: Callable[[str], None] = print, argv: Sequence[str] = ()) -> dict[str, Any]:
+              report: Callable[[str], None] = print, argv: Sequence[str] = (),
+              executor: Executor | None = None) -> dict[str, Any]:
     """Run every section (or those in ``only`` and their upstream stages) into ``out``; write
     ``results.json``, ``REPORT.md`` and ``plots/``; returns the results.
 
-    Stages already finished in ``out`` with the same key (code, config, seed, upstream) are not
+    The stages' episodes, folds and sweep cells run on ``executor`` (default: ``workers`` local
+    processes); the results are the same on any. Stages already finished in ``out`` with the same key (code, config, seed, upstream) are not
     run again; ``OUT/run.json`` lists the stages this call ran and those it found cached. The report
     covers the sections asked for and any other section that an earlier call finished into ``out``
     with the same code and counts.
     """
     out = Path(out)
+    executor = resolve_executor(executor, workers)
     unknown = sorted(set(only or ()) - set(SECTIONS))
     if unknown:
         raise UserError(f"--only: unknown section(s) {', '.join(unknown)} (choose from {', '.join(SECTIONS)})")
@@ -56,7 +60,7 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
     began = time.perf_counter()
     code = code_version()  # once: an edit during the run does not mix two versions in one report
     with output_lock(out):
-        records = run_stages(chosen, out, workers=workers, progress=progress, report=report, code=code)
+        records = run_stages(chosen, out, executor=executor, progress=progress, report=report, code=code)
         ran = [name for name, r in records.items() if r.ran]
         # Sections an earlier invocation finished into the same folder, with today's code, are reported too.
         earlier = run_stages(stages, out, cached_only=True, code=code)

@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
+from formats.executors import Executor, LocalExecutor
 
 STAGE_FILE = "stage.json"
 STAGE_FORMAT = "tlfd-reproduce-stage"
@@ -49,12 +50,14 @@ def code_version(root: Path | None = None) -> str:
 
 @dataclass(frozen=True)
 class StageContext:
-    """What a stage's function gets: its empty folder, config, seed, workers and its upstream stages."""
+    """What a stage's function gets: its name, its empty folder, config, seed, the executor its
+    episodes, folds and sweep cells run on, and its upstream stages."""
 
+    name: str
     folder: Path
     config: dict[str, Any]
     seed: int
-    workers: int
+    executor: Executor
     upstream: dict[str, "StageRecord"]
     report: Callable[[str], None]
 
@@ -120,13 +123,16 @@ def with_upstream(stages: Sequence[Stage], names: Sequence[str]) -> list[Stage]:
     return [s for s in stages if s.name in wanted]
 
 
-def run_stages(stages: Sequence[Stage], out: Path, workers: int = 1, progress: bool = True,
+def run_stages(stages: Sequence[Stage], out: Path, executor: Executor | None = None, progress: bool = True,
                report: Callable[[str], None] = print, code: str | None = None,
                cached_only: bool = False) -> dict[str, StageRecord]:
     """Run every stage of ``stages`` (upstream before downstream) whose ``stage.json`` is missing or
     holds another key; returns every stage's record. ``cached_only`` runs nothing and returns the
-    records of the stages already finished with the right key."""
+    records of the stages already finished with the right key. The stages' episodes, folds and sweep
+    cells run on ``executor`` (default: here, one after another); the key holds no executor, since
+    the results are the same on any."""
     code = code or code_version()
+    executor = executor or LocalExecutor(1)
     keys: dict[str, str] = {}
     records: dict[str, StageRecord] = {}
     plan = []
@@ -155,7 +161,7 @@ def run_stages(stages: Sequence[Stage], out: Path, workers: int = 1, progress: b
             report(f"stage {stage.name}: {stage.command}")
             shutil.rmtree(folder, ignore_errors=True)
             folder.mkdir(parents=True)
-            context = StageContext(folder, stage.config, stage.seed, workers,
+            context = StageContext(stage.name, folder, stage.config, stage.seed, executor,
                                    {u: records[u] for u in stage.upstream}, report)
             began = time.perf_counter()
             results = stage.run(context)
