@@ -150,14 +150,15 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
     stages = [
         Stage("greeting_data", "greeting", _greeting_data, g, greeting_seed,
               f"tlfd generate greeting --episodes {g['sessions']} --participants {g['participants']} "
-              f"--seed {greeting_seed} {size.format(**g)} --out stages/greeting_data/data", estimate_s=90),
+              f"--seed {greeting_seed} {size.format(**g)} --out stages/greeting_data/data",
+              estimate_s=2.3 * g["sessions"]),
         Stage("greeting_model", "greeting", _greeting_model, c["greeting_model"], 0,
               "tlfd train greeting --perception srl --data stages/greeting_data/data --out stages/greeting_model/model",
-              ("greeting_data",), estimate_s=300),
+              ("greeting_data",), estimate_s=6 * g["sessions"]),
         Stage("greeting_evaluate", "greeting", _greeting_evaluate, c["greeting_evaluate"], 0,
               "tlfd evaluate greeting --observations learned --model stages/greeting_model/model "
               "--data stages/greeting_data/data --out stages/greeting_evaluate", ("greeting_data", "greeting_model"),
-              estimate_s=60),
+              estimate_s=30),
         Stage("greeting_reactive", "greeting", _greeting_reactive, c["greeting_reactive"], 0,
               "tlfd train greeting --policy reactive --data stages/greeting_data/data "
               "--out stages/greeting_reactive/model",
@@ -176,24 +177,25 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                             rollout_seed,
                             f"tlfd rollout greeting --model stages/{model}/model --episodes {c[name]['episodes']} "
                             f"{extra} --seed {rollout_seed} {size.format(**g)} --out stages/{name}", upstream,
-                            estimate_s=6 * c[name]["episodes"]))
+                            estimate_s=(1.5 if observer == "oracle" else 4.7) * c[name]["episodes"]))
     stages += [
         Stage("drqn_data", "drqn", _drqn_data, d, drqn_seed,
               f"tlfd generate greeting --max-prompts 2 --depth --episodes {d['sessions']} --participants "
-              f"{d['participants']} --seed {drqn_seed} {size.format(**d)} --out stages/drqn_data/data", estimate_s=240),
+              f"{d['participants']} --seed {drqn_seed} {size.format(**d)} --out stages/drqn_data/data",
+              estimate_s=4 * d["sessions"]),
         Stage("drqn_model", "drqn", _drqn_model, c["drqn_model"], 0,
               "tlfd train greeting --policy drqn --data stages/drqn_data/data --out stages/drqn_model/model",
-              ("drqn_data",), estimate_s=600),
+              ("drqn_data",), estimate_s=180),
         Stage("drqn_loo", "drqn", _drqn_loo, c["drqn_loo"], 0,
               "tlfd evaluate greeting --loo --model stages/drqn_model/model --data stages/drqn_data/data"
               + (f" --folds {c['drqn_loo']['folds']}" if c["drqn_loo"]["folds"] else "") + " --out stages/drqn_loo",
-              ("drqn_data", "drqn_model"), estimate_s=60 * (c["drqn_loo"]["folds"] or d["participants"])),
+              ("drqn_data", "drqn_model"), estimate_s=90 * (c["drqn_loo"]["folds"] or d["participants"])),
         Stage("drqn_rollout", "drqn", _greeting_rollout,
               {**c["drqn_rollout"], "observer": "drqn", "model": "drqn_model", "width": d["width"],
                "height": d["height"]}, rollout_seed,
               f"tlfd rollout greeting --model stages/drqn_model/model --episodes {c['drqn_rollout']['episodes']} "
               f"--seed {rollout_seed} {size.format(**d)} --out stages/drqn_rollout",
-              ("drqn_model",), estimate_s=6 * c["drqn_rollout"]["episodes"]),
+              ("drqn_model",), estimate_s=5.7 * c["drqn_rollout"]["episodes"]),
     ]
     for order, prefix in (("canonical", "tea_canonical"), ("varied", "tea")):
         data = c[f"{prefix}_data"]
@@ -204,22 +206,22 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                   f"--seed {data_seed} {size.format(**data)} "
                   + (f"--demonstrators {data['demonstrators']} " if data["demonstrators"] != 4 else "")
                   + (f"--subtasks {data['subtasks']} " if data["subtasks"] != 7 else "")
-                  + f"--out stages/{prefix}_data/data", estimate_s=40 * data["episodes"]),
+                  + f"--out stages/{prefix}_data/data", estimate_s=17 * data["episodes"]),
             Stage(f"{prefix}_model", "tea", _tea_model, {**c[f"{prefix}_model"], "data": f"{prefix}_data"}, 0,
                   f"tlfd train tea --features --data stages/{prefix}_data/data --out stages/{prefix}_model/model",
-                  (f"{prefix}_data",), estimate_s=300),
+                  (f"{prefix}_data",), estimate_s=6 * data["episodes"]),
             Stage(f"{prefix}_experiments", "tea", _tea_experiments,
                   {**c[f"{prefix}_experiments"], "data": f"{prefix}_data", "model": f"{prefix}_model"}, 0,
                   f"tlfd evaluate tea --experiments --model stages/{prefix}_model/model --data "
                   f"stages/{prefix}_data/data --out stages/{prefix}_experiments",
-                  (f"{prefix}_data", f"{prefix}_model"), estimate_s=600),
+                  (f"{prefix}_data", f"{prefix}_model"), estimate_s=105),
         ]
         if order == "canonical":
             stages.append(Stage(
                 "tea_gti", "tea", _tea_gti, c["tea_gti"], 0,
                 "tlfd train tea --features --policy gti --data stages/tea_canonical_data/data "
                 "--out stages/tea_gti/model; tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model "
-                "--data stages/tea_canonical_data/data", ("tea_canonical_data",), estimate_s=900))
+                "--data stages/tea_canonical_data/data", ("tea_canonical_data",), estimate_s=300))
     rollouts = (("tea_canonical_rollout", "tea_canonical_model"), ("tea_rollout", "tea_model"),
                 ("tea_rollout_frame_drop", "tea_model"), ("tea_rollout_grasp_slip", "tea_model"))
     for name, model in rollouts:
@@ -230,7 +232,8 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                             f"tlfd rollout tea --model stages/{model}/model --observer learned --episodes "
                             f"{c[name]['episodes']} --seed {tea_rollout_seed}"
                             + (f" --frame-drop {drop:g}" if drop else "") + (f" --grasp-slip {slip:g}" if slip else "")
-                            + f" --out stages/{name}", (model,), estimate_s=100 * c[name]["episodes"]))
+                            + f" --out stages/{name}", (model,),
+                            estimate_s=(33 if slip else 17) * c[name]["episodes"]))
     loop = c["speed_loop"]
     stages += [
         Stage("greeting_itbn", "speed", _itbn, {**c["greeting_itbn"], "task": "greeting"}, 0,

@@ -73,7 +73,7 @@ class Stage:
     seed: int
     command: str  # the tlfd (or benchmarks/) command line that does the same
     upstream: tuple[str, ...] = ()
-    estimate_s: float = 60.0  # a first guess of its wall time on 2 cores, for the overall estimate
+    estimate_s: float = 60.0  # its wall time with --workers 2 on 2 cores (the full run's, measured), for the overall estimate
 
 
 @dataclass(frozen=True)
