@@ -19,6 +19,7 @@ folds' figures are the same wherever and in whatever order they run.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -143,8 +144,6 @@ _WINDOWS: dict[tuple[str, str], tuple[list[Any], list[ListeningWindow], float]] 
 def run_fold(model_dir: str, data_dir: str, group: str, progress: bool = False) -> dict[str, Any]:
     """One fold, as an executor's job: the DRQN of ``model_dir``'s configuration trained on every
     participant of ``data_dir`` but ``group``, scored at ``group``'s decision points."""
-    import json
-
     began = time.perf_counter()
     config = DrqnConfig.load(Path(model_dir) / "config.json")
     key = (str(Path(data_dir).resolve()), json.dumps(config.to_dict(), sort_keys=True))
