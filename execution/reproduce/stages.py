@@ -73,7 +73,8 @@ class Stage:
     seed: int
     command: str  # the tlfd (or benchmarks/) command line that does the same
     upstream: tuple[str, ...] = ()
-    estimate_s: float = 60.0  # its wall time with --workers 2 on 2 cores (the full run's, measured), for the overall estimate
+    # Its wall time with --workers 2 on 2 cores (the full run's, measured), for the overall estimate.
+    estimate_s: float = 60.0
 
 
 @dataclass(frozen=True)
