@@ -1,5 +1,8 @@
 """Interval temporal Bayesian networks (ITBN) on pgmpy's ``DiscreteBayesianNetwork``.
 
+This module holds the model (its tables, edges and statistics) and reads and checks saved ones
+without pgmpy; the learning itself is in :mod:`learning.itbn_fit`.
+
 Nodes (after Zhang et al., "Modeling temporal interactions with interval temporal Bayesian
 networks", CVPR 2013, as used by TR-LfD):
 
@@ -34,21 +37,19 @@ is absent) whatever the estimator.
 from __future__ import annotations
 
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
-from pgmpy.causal_discovery import ExpertKnowledge, HillClimbSearch
-from pgmpy.factors.discrete import TabularCPD
-from pgmpy.models import DiscreteBayesianNetwork
-from pgmpy.structure_score import BIC
 
-from learning.policies.configuration_itbn import OBSERVATION_CLASSES, ItbnConfig
+from learning.policies.configuration_itbn import ItbnConfig
 from learning.dataset import Episode, episode_events, event_label
 from learning.errors import ModelError
 from learning.intervals import RELATIONS, STARTS_NO_LATER, is_consistent, relation
+
+if TYPE_CHECKING:  # pandas is imported where tables are made: loading a model needs none
+    import pandas as pd
 
 YES, NO = "Y", "N"
 EVENT_STATES: tuple[str, str] = (NO, YES)
@@ -206,6 +207,8 @@ def episode_table(episodes: Sequence[Episode], stats: TemporalStatistics, pairs:
         rows.append(row)
     state_names = {e: EVENT_STATES for e in stats.events}
     state_names.update({relation_node(x, y): relation_states(stats, x, y) for x, y in pairs})
+    import pandas as pd
+
     table = pd.DataFrame(rows, columns=list(state_names))
     for column, states in state_names.items():
         table[column] = pd.Categorical(table[column], categories=list(states))
@@ -252,7 +255,59 @@ def check_itbn_json(data: Any, source: str) -> list[str]:
                 or not np.allclose(values.sum(axis=0), 1.0, atol=1e-6):
             problems.append(f"{where} ({record['variable']}): each column of 'values' must hold probabilities "
                             "summing to 1")
-    return problems
+            continue
+        problems += _check_table_shape(record, values, where)
+    return problems or _check_tables_agree(cpds, events, source)
+
+
+def _names(value: Any) -> bool:
+    """A non-empty list of distinct strings."""
+    return isinstance(value, list) and bool(value) and all(isinstance(v, str) for v in value) \
+        and len(set(value)) == len(value)
+
+
+def _check_table_shape(record: dict[str, Any], values: np.ndarray, where: str) -> list[str]:
+    """A table's states, parents and the shape of its values (one row per state, one column per
+    combination of the parents' states)."""
+    where = f"{where} ({record['variable']})"
+    if not _names(record.get("states")):
+        return [f"{where}: 'states' must be a list of distinct state names"]
+    parents = record.get("parents")
+    if not isinstance(parents, list) or not all(isinstance(p, dict) and isinstance(p.get("name"), str)
+                                                and _names(p.get("states")) for p in parents):
+        return [f"{where}: 'parents' must be a list of objects with a 'name' and their 'states'"]
+    columns = int(np.prod([len(p["states"]) for p in parents]))
+    if values.shape != (len(record["states"]), columns):
+        return [f"{where}: 'values' is {values.shape[0]}x{values.shape[1]}, its states and parents make it "
+                f"{len(record['states'])}x{columns}"]
+    return []
+
+
+def _check_tables_agree(cpds: list[dict[str, Any]], events: list[str], source: str) -> list[str]:
+    """What pgmpy's ``check_model`` would find across well-formed tables: one table per variable,
+    every event among them, parents that have tables with the same states, no cycle."""
+    variables = [record["variable"] for record in cpds]
+    duplicates = sorted({v for v in variables if variables.count(v) > 1})
+    if duplicates:
+        return [f"{source}: field 'itbn.cpds' has more than one table for {', '.join(duplicates)}"]
+    states = {record["variable"]: record["states"] for record in cpds}
+    missing = [e for e in events if e not in states]
+    if missing:
+        return [f"{source}: field 'itbn.cpds' has no table for the event(s) {', '.join(missing)}"]
+    children: dict[str, list[str]] = defaultdict(list)
+    for record in cpds:
+        for parent in record["parents"]:
+            if parent["name"] not in states:
+                return [f"{source}: the table of {record['variable']!r} has parent {parent['name']!r}, "
+                        "which has no table"]
+            if parent["states"] != states[parent["name"]]:
+                return [f"{source}: the table of {record['variable']!r} gives parent {parent['name']!r} the states "
+                        f"{parent['states']}, its own table {states[parent['name']]}"]
+            children[parent["name"]].append(record["variable"])
+    cycle = _find_cycle(variables, children)
+    if cycle:
+        return [f"{source}: field 'itbn.cpds' has a cycle of parents {' -> '.join(cycle)}"]
+    return []
 
 
 def _find_cycle(nodes: Sequence[str], children: dict[str, list[str]]) -> list[str]:
@@ -294,153 +349,73 @@ def with_null_sessions(table: pd.DataFrame, events: Sequence[str], count: int) -
     """``table`` with ``count`` null sessions appended: rows in which no event occurs (every event
     ``N``, every relation node ``none``), the contrast structure learning needs (see ``Itbn.learn``)."""
     null = {column: (NO if column in events else NONE) for column in table.columns}
+    import pandas as pd
+
     padding = pd.DataFrame([null] * count, columns=table.columns)
     for column in table.columns:
         padding[column] = pd.Categorical(padding[column], categories=table[column].cat.categories)
     return pd.concat([table, padding], ignore_index=True)
 
 
-class ItbnBic(BIC):
-    """BIC of an ITBN, decomposed over event nodes: each edge x -> y also scores R(x,y) | x, y."""
+@dataclass(frozen=True)
+class Table:
+    """One conditional probability table, as an ITBN saves it: ``values`` has the axes
+    (``variable``, then each parent in order); ``parents`` pairs each parent with its states."""
 
-    def __init__(self, data: pd.DataFrame, state_names: dict[str, Sequence[str]]):
-        super().__init__(data, state_names={k: list(v) for k, v in state_names.items()})
+    variable: str
+    states: tuple[str, ...]
+    parents: tuple[tuple[str, tuple[str, ...]], ...]
+    values: np.ndarray
 
-    def local_score(self, variable: str, parents: tuple[str, ...]) -> float:
-        """The cached local score of ``variable`` given ``parents``, whatever their order."""
-        # One parent set, one number: pgmpy passes parents in the order edges were added, and a
-        # different order sums the same counts in another order.
-        return super().local_score(variable, tuple(sorted(parents)))
+    @property
+    def variables(self) -> tuple[str, ...]:
+        return (self.variable, *(name for name, _ in self.parents))
 
-    def _local_score(self, variable: str, parents: tuple[str, ...]) -> float:
-        score = super()._local_score(variable, tuple(parents))
-        for parent in parents:
-            node = relation_node(parent, variable)
-            score += super()._local_score(node, (parent, variable)) - super()._local_score(node, ())
-        return float(score)
+    @classmethod
+    def from_cpd(cls, cpd: Any) -> "Table":
+        """The table of a pgmpy ``TabularCPD``."""
+        variable, *parents = cpd.variables
+        return cls(str(variable), tuple(cpd.state_names[variable]),
+                   tuple((str(p), tuple(cpd.state_names[p])) for p in parents), np.array(cpd.values, dtype=float))
 
-    def total(self, events: Iterable[str], edges: Iterable[tuple[str, str]],
-              candidates: Iterable[tuple[str, str]]) -> float:
-        """The BIC of the whole ITBN: events given parents, every candidate relation node given its."""
-        edges = list(edges)
-        parents: dict[str, list[str]] = defaultdict(list)
-        for x, y in edges:
-            parents[y].append(x)
-        score = sum(self.local_score(e, tuple(sorted(parents[e]))) for e in events)
-        # The relation nodes of candidates without an edge keep no parents; with an edge, the
-        # gain above already moved them from no parents to {x, y}.
-        score += sum(float(super(ItbnBic, self)._local_score(relation_node(x, y), ())) for x, y in candidates)
-        return float(score)
+    def to_json(self) -> dict[str, Any]:
+        return {"variable": self.variable, "states": list(self.states),
+                "parents": [{"name": name, "states": list(states)} for name, states in self.parents],
+                "values": self.values.reshape(len(self.states), -1).round(12).tolist()}
 
-
-class _OrderedHillClimbSearch(HillClimbSearch):
-    """pgmpy's hill climbing with ties between equally good moves broken in a fixed order.
-
-    pgmpy draws its candidate additions from a set of name pairs and keeps the first best move it
-    meets, so which of two equally good moves wins (``x -> y`` or ``y -> x`` for events that start
-    together, say) followed the string hash, i.e. ``PYTHONHASHSEED``. Here every iteration's moves
-    are listed in one order (additions, removals, flips, as pgmpy does; each kind by the events'
-    order) with their score changes rounded to ``SCORE_DECIMALS``, and the first best move wins.
-    """
-
-    def __init__(self, order: Sequence[str], **kwargs: Any):
-        super().__init__(**kwargs)
-        self.order = tuple(order)
-
-    def _legal_operations_dag(self, *args: Any, **kwargs: Any) -> Iterator[tuple[tuple[str, tuple[str, str]], float]]:
-        rank = {e: i for i, e in enumerate(self.order)}
-        kinds = {"+": 0, "-": 1, "flip": 2}
-        moves = [(operation, round(float(delta), SCORE_DECIMALS))
-                 for operation, delta in super()._legal_operations_dag(*args, **kwargs)]
-        moves.sort(key=lambda move: (kinds[move[0][0]], rank[move[0][1][0]], rank[move[0][1][1]]))
-        return iter(moves)
-
-
-def learn_structure(table: pd.DataFrame, state_names: dict[str, Sequence[str]], events: Sequence[str],
-                    candidates: Sequence[tuple[str, str]]) -> list[tuple[str, str]]:
-    """Hill climbing (pgmpy) over the event nodes with ``ItbnBic``, edges limited to ``candidates``.
-
-    The result depends only on the table and the order of ``events`` (ties go to the move whose
-    events come first), never on string hashing.
-    """
-    if not candidates:
-        return []
-    score = ItbnBic(table, state_names)
-    knowledge = ExpertKnowledge(search_space=list(candidates))
-    search = _OrderedHillClimbSearch(events, scoring_method=score, expert_knowledge=knowledge, return_type="dag",
-                                     show_progress=False)
-    search.fit(table[list(events)])
-    order = {e: i for i, e in enumerate(events)}
-    return sorted(((str(x), str(y)) for x, y in search.causal_graph_.edges()), key=lambda e: (order[e[0]], order[e[1]]))
-
-
-def _observation_cpd(event: str, actor: str, confusion: dict[str, dict[str, float]]) -> TabularCPD:
-    when_absent = [confusion["NULL"][o] for o in OBSERVATION_CLASSES]
-    when_present = [confusion[ACTOR_CLASS[actor]][o] for o in OBSERVATION_CLASSES]
-    return TabularCPD(
-        observation_node(event), len(OBSERVATION_CLASSES), np.array([when_absent, when_present]).T,
-        evidence=[event], evidence_card=[2],
-        state_names={observation_node(event): list(OBSERVATION_CLASSES), event: list(EVENT_STATES)},
-    )
-
-
-def _with_relation_definition(cpd: TabularCPD) -> TabularCPD:
-    """A relation node's table with ``none`` exactly when one of its events is absent."""
-    node, x, y = cpd.variables
-    values = cpd.values.copy()  # axes: (relation state, x state, y state)
-    none = cpd.state_names[node].index(NONE)
-    yes = EVENT_STATES.index(YES)
-    both = values[:, yes, yes].copy()
-    both[none] = 0.0
-    if both.sum() <= 0:  # never seen together: any relation alike
-        both = np.where(np.arange(len(both)) == none, 0.0, 1.0)
-    cardinality = values.shape[0]
-    values[:, :, :] = 0.0
-    values[none, :, :] = 1.0
-    values[:, yes, yes] = both / both.sum()
-    return TabularCPD(node, cardinality, values.reshape(cardinality, -1), evidence=[x, y], evidence_card=[2, 2],
-                      state_names=cpd.state_names)
-
-
-def fit_network(table: pd.DataFrame, state_names: dict[str, Sequence[str]], stats: TemporalStatistics,
-                edges: Sequence[tuple[str, str]], config: ItbnConfig) -> DiscreteBayesianNetwork:
-    """The ITBN with its parameters: events and relation nodes from data, observation nodes from the
-    perception model."""
-    from pgmpy.parameter_estimator import DiscreteBayesianEstimator, DiscreteMLE
-
-    network = DiscreteBayesianNetwork()
-    network.add_nodes_from(stats.events)
-    for x, y in edges:
-        node = relation_node(x, y)
-        network.add_edges_from([(x, y), (x, node), (y, node)])
-    columns = list(stats.events) + [relation_node(x, y) for x, y in edges]
-    names = {c: list(state_names[c]) for c in columns}
-    if config.estimator == "bdeu":
-        estimator = DiscreteBayesianEstimator(state_names=names, prior_type="BDeu",
-                                              equivalent_sample_size=config.bdeu_equivalent_sample_size)
-    else:
-        estimator = DiscreteMLE(state_names=names)
-    network.fit(table[columns], estimator=estimator)
-    for x, y in edges:
-        learned = network.get_cpds(relation_node(x, y))
-        network.remove_cpds(learned)
-        network.add_cpds(_with_relation_definition(learned))
-    for event in stats.events:
-        network.add_edge(event, observation_node(event))
-        network.add_cpds(_observation_cpd(event, stats.actors[event], config.observation_confusion))
-    network.check_model()
-    return network
+    @classmethod
+    def from_json(cls, record: dict[str, Any]) -> "Table":
+        parents = tuple((str(p["name"]), tuple(str(s) for s in p["states"])) for p in record["parents"])
+        states = tuple(str(s) for s in record["states"])
+        shape = (len(states), *(len(s) for _, s in parents))
+        return cls(str(record["variable"]), states, parents, np.asarray(record["values"], dtype=float).reshape(shape))
 
 
 class Itbn:
-    """A learned ITBN: the network, its edges, and the temporal statistics it was learned from."""
+    """A learned ITBN: its tables, its edges, and the temporal statistics it was learned from.
 
-    def __init__(self, stats: TemporalStatistics, edges: Sequence[tuple[str, str]],
-                 network: DiscreteBayesianNetwork, bic: float):
+    The tables are the model; :attr:`network`, the pgmpy ``DiscreteBayesianNetwork`` of them, is
+    built the first time something asks for it (learning builds it anyway; a model loaded for the
+    compiled inference never does, and never imports pgmpy).
+    """
+
+    def __init__(self, stats: TemporalStatistics, edges: Sequence[tuple[str, str]], tables: Sequence[Table],
+                 bic: float, network: Any = None):
         self.stats = stats
         self.edges = tuple((x, y) for x, y in edges)
-        self.network = network
+        self.tables = tuple(tables)
+        self._by_variable = {table.variable: table for table in self.tables}
         self.bic = bic
+        self._network = network
+
+    @property
+    def network(self) -> Any:
+        """The pgmpy ``DiscreteBayesianNetwork`` of the tables (checked by pgmpy's ``check_model``)."""
+        if self._network is None:
+            from learning.itbn_fit import network_from_tables
+
+            self._network = network_from_tables(self.events, self.tables)
+        return self._network
 
     @property
     def events(self) -> tuple[str, ...]:
@@ -450,8 +425,15 @@ class Itbn:
     def actors(self) -> dict[str, str]:
         return self.stats.actors
 
+    def nodes(self) -> list[str]:
+        """Every node: the events, then the other tables' variables."""
+        return list(self.events) + [t.variable for t in self.tables if t.variable not in self.events]
+
+    def table(self, node: str) -> Table:
+        return self._by_variable[node]
+
     def states(self, node: str) -> list[str]:
-        return list(self.network.get_cpds(node).state_names[node])
+        return list(self._by_variable[node].states)
 
     @classmethod
     def learn(cls, episodes: Sequence[Episode], actors: dict[str, str], labels: Sequence[str],
@@ -461,6 +443,8 @@ class Itbn:
         ``bic`` is the score the search maximised: the learned structure's ``ItbnBic`` over the
         demonstrations (and their null sessions, where they were added).
         """
+        from learning.itbn_fit import ItbnBic, fit_network, learn_structure
+
         if not episodes:
             raise ValueError("cannot learn an ITBN from no episodes")
         stats = TemporalStatistics.from_episodes(episodes, actors, labels, config.eps)
@@ -485,20 +469,11 @@ class Itbn:
         # while the policy thresholds and reports these posteriors. Relation tables would be
         # alike either way: they come from the sessions with both events, never null ones.
         network = fit_network(table, state_names, stats, edges, config)
-        return cls(stats, edges, network, bic)
+        return cls(stats, edges, [Table.from_cpd(cpd) for cpd in network.get_cpds()], bic, network)
 
     def to_json(self) -> dict[str, Any]:
-        cpds = []
-        for cpd in self.network.get_cpds():
-            variable, *parents = cpd.variables
-            cpds.append({
-                "variable": variable,
-                "states": list(cpd.state_names[variable]),
-                "parents": [{"name": p, "states": list(cpd.state_names[p])} for p in parents],
-                "values": np.asarray(cpd.get_values()).round(12).tolist(),
-            })
         return {"statistics": self.stats.to_json(), "edges": [list(e) for e in self.edges], "bic": self.bic,
-                "cpds": cpds}
+                "cpds": [table.to_json() for table in self.tables]}
 
     @classmethod
     def from_json(cls, data: dict[str, Any], source: str = "model") -> "Itbn":
@@ -508,22 +483,7 @@ class Itbn:
         try:
             stats = TemporalStatistics.from_json(data["statistics"])
             edges = [(str(x), str(y)) for x, y in data["edges"]]
-            network = DiscreteBayesianNetwork()
-            network.add_nodes_from(stats.events)
-            tables = []
-            for record in data["cpds"]:
-                parents = record["parents"]
-                network.add_node(record["variable"])
-                network.add_edges_from((p["name"], record["variable"]) for p in parents)
-                names = {record["variable"]: record["states"], **{p["name"]: p["states"] for p in parents}}
-                tables.append(TabularCPD(
-                    record["variable"], len(record["states"]), np.asarray(record["values"], dtype=float),
-                    evidence=[p["name"] for p in parents] or None,
-                    evidence_card=[len(p["states"]) for p in parents] or None, state_names=names,
-                ))
-            network.add_cpds(*tables)
-            network.check_model()
-            return cls(stats, edges, network, float(data["bic"]))
+            return cls(stats, edges, [Table.from_json(record) for record in data["cpds"]], float(data["bic"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f"{source}: malformed ITBN ({type(exc).__name__}: {exc})") from None
 

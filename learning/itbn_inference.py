@@ -98,11 +98,9 @@ class CompiledInference:
     def __init__(self, itbn: Itbn):
         self.itbn = itbn
         self._factors = []  # (values with axes [variable, *parents], variable names)
-        for cpd in itbn.network.get_cpds():
-            self._factors.append((np.asarray(cpd.values, dtype=float), tuple(cpd.variables)))
-        self._state_index = {
-            node: {state: i for i, state in enumerate(itbn.states(node))} for node in itbn.network.nodes()
-        }
+        for table in itbn.tables:
+            self._factors.append((table.values, table.variables))
+        self._state_index = {node: {state: i for i, state in enumerate(itbn.states(node))} for node in itbn.nodes()}
         self._compile = lru_cache(maxsize=None)(self._compile_table)
 
     def _compile_table(self, candidate: str, occurred: frozenset[str]) -> tuple[np.ndarray, tuple[str, ...]]:

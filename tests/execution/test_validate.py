@@ -150,7 +150,53 @@ def bad_probability(m):
     edit_json(m / "model.json", change)
 
 
+def edit_cpds(m, change):
+    """Change the saved ITBN's tables with ``change(cpds)`` (a list of dicts, changed in place)."""
+    def edit(d):
+        cpds = [dict(c) for c in d["itbn"]["cpds"]]
+        change(cpds)
+        return {**d, "itbn": {**d["itbn"], "cpds": cpds}}
+    edit_json(m / "model.json", edit)
+
+
+def with_parents(cpds, index, change):
+    cpds[index]["parents"] = [dict(p) for p in cpds[index]["parents"]]
+    change(cpds[index]["parents"])
+
+
+def first_with_parents(cpds):
+    return next(i for i, c in enumerate(cpds) if c["parents"])
+
+
+# A model is loaded without pgmpy (the compiled inference needs none), so the checks its
+# check_model made at load time are the loader's own: these would pass the probability checks.
+def missing_parent_table(m):
+    edit_cpds(m, lambda cpds: with_parents(cpds, first_with_parents(cpds),
+                                           lambda parents: parents[0].update(name="nobody")))
+
+
+def parent_states_disagree(m):
+    edit_cpds(m, lambda cpds: with_parents(cpds, first_with_parents(cpds),
+                                           lambda parents: parents[0].update(states=parents[0]["states"][::-1])))
+
+
+def wrong_shape(m):
+    def change(cpds):
+        i = first_with_parents(cpds)
+        cpds[i]["values"] = [row[:1] for row in cpds[i]["values"]]
+        cpds[i]["values"] = [[v / sum(r[0] for r in cpds[i]["values"])] for [v] in cpds[i]["values"]]
+    edit_cpds(m, change)
+
+
+def event_without_table(m):
+    edit_cpds(m, lambda cpds: cpds.pop(0))
+
+
 MODEL_CASES = [
+    (missing_parent_table, "has parent 'nobody', which has no table"),
+    (parent_states_disagree, "gives parent"),
+    (wrong_shape, "its states and parents make it"),
+    (event_without_table, "has no table for the event"),
     (negative_wait, "field 'waits_s' of 'sd' must be a number >= 0"),
     (unknown_edge, "'dance' is not an event"),
     (cycle, "has a cycle"),

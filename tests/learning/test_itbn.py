@@ -11,7 +11,8 @@ from greeting_segments import write_greeting_dataset
 
 from learning.policies.configuration_itbn import ItbnConfig
 from learning.dataset import Episode, Segment, load_dataset
-from learning.itbn import Itbn, ItbnBic, TemporalStatistics, episode_table, relation_node
+from learning.itbn import Itbn, TemporalStatistics, episode_table, relation_node
+from learning.itbn_fit import ItbnBic
 from learning.itbn_inference import CompiledInference, PgmpyInference, query_shape
 
 INTERVENTION_EDGES = {("sd", "prompt"), ("sd", "response"), ("prompt", "response"), ("prompt", "abort"),

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from learning.dataset import Episode, Segment
-from learning.itbn import Itbn, TemporalStatistics, episode_table, learn_structure, relation_node
+from learning.itbn import Itbn, TemporalStatistics, episode_table, relation_node
+from learning.itbn_fit import learn_structure
 from learning.policies.configuration_itbn import ItbnConfig
 
 ROOT = Path(__file__).resolve().parents[2]

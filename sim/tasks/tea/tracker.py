@@ -13,8 +13,10 @@ free objects have no place in the arm's QP, and the solve is about twice as fast
 
 from __future__ import annotations
 
+from ctypes import c_int
 from dataclasses import dataclass
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -50,9 +52,64 @@ class TrackerConfig:
     solver: str = "daqp"
 
 
-def smooth_pose(start: mink.SE3, end: mink.SE3, phase: float) -> mink.SE3:
-    """The pose ``phase`` (0..1) of the way from ``start`` to ``end`` under the minimum-jerk law."""
-    return start.interpolate(end, float(np.clip(minimum_jerk(phase), 0.0, 1.0)))
+class ScrewMotion:
+    """The path of mink's ``SE3.interpolate`` from ``start`` to ``end``, with its twist computed once.
+
+    ``start.interpolate(end, alpha)`` is ``start @ SE3.exp(alpha * (start.inverse() @ end).log())``;
+    a keyframe segment asks for fifty poses a second along one such path, so the twist (the
+    inverse, the product and the logarithm) is kept, and :meth:`at` gives the same poses, to the
+    bit, for an exponential and one product.
+    """
+
+    def __init__(self, start: mink.SE3, end: mink.SE3):
+        self.start = start
+        self.twist = (start.inverse() @ end).log()
+
+    def at(self, alpha: float) -> mink.SE3:
+        return self.start @ mink.SE3.exp(alpha * self.twist)
+
+    def smooth(self, phase: float) -> mink.SE3:
+        """The pose ``phase`` (0..1) of the way along under the minimum-jerk law."""
+        return self.at(float(np.clip(minimum_jerk(phase), 0.0, 1.0)))
+
+
+
+def solve_ik(configuration: mink.Configuration, tasks: list, dt: float, solver: str, damping: float,
+             limits: list) -> np.ndarray:
+    """``mink.solve_ik`` (the velocity of one differential-IK step), with DAQP called directly.
+
+    The QP is mink's own (``mink.build_ik``), and DAQP gets it exactly as qpsolvers' wrapper passes
+    it (inequalities ``G dq <= h`` and lower bounds of -1e30), so the answer is the same to the bit.
+    What is left out costs a tenth of each solve at 50 solves a second: qpsolvers' checks of the
+    problem and its result objects, and ``Configuration.check_limits``, whose only effect is a log
+    line (the QP's ``ConfigurationLimit`` keeps the joints within their ranges). Other solvers go
+    through ``mink.solve_ik``.
+    """
+    if solver != "daqp":
+        return mink.solve_ik(configuration, tasks, dt, solver, damping=damping, limits=limits)
+    problem = mink.build_ik(configuration, tasks, dt, damping=damping, limits=limits)
+    G, h = problem.G, problem.h
+    if G is None:
+        G, h = np.zeros((0, problem.q.size)), np.zeros(0)
+    x, _, exitflag, _ = daqp.solve(problem.P, problem.q, G, h, np.full(h.size, -1e30), np.zeros(h.size, dtype=c_int),
+                                   primal_start=None)
+    if exitflag <= 0:
+        raise mink.NoSolutionFound(solver)
+    return x / dt
+
+
+class _VelocityLimit(mink.VelocityLimit):
+    """mink's velocity limit, whose constraint (the same for every configuration) is built once per ``dt``."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._constraints: dict[float, mink.limits.Constraint] = {}
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.limits.Constraint:
+        constraint = self._constraints.get(dt)
+        if constraint is None:
+            constraint = self._constraints[dt] = super().compute_qp_inequalities(configuration, dt)
+        return constraint
 
 
 def se3_from_matrix(rotation: np.ndarray, position: np.ndarray) -> mink.SE3:
@@ -108,7 +165,7 @@ class DualArmTracker:
         table = [self.model.geom("table_top").id]
         self.limits = [
             mink.ConfigurationLimit(self.model),
-            mink.VelocityLimit(self.model, speeds),
+            _VelocityLimit(self.model, speeds),
             mink.CollisionAvoidanceLimit(self.model, [(left, right)], minimum_distance_from_collisions=config.arm_clearance,
                                          collision_detection_distance=config.arm_clearance + 0.04),
             mink.CollisionAvoidanceLimit(
@@ -173,8 +230,7 @@ class DualArmTracker:
         for arm in ARMS:
             self.frame_tasks[arm].set_target(targets[arm])
         tasks = [*self.frame_tasks.values(), self.posture]
-        velocity = mink.solve_ik(self.configuration, tasks, dt, self.config.solver,
-                                 damping=self.config.damping, limits=self.limits)
+        velocity = solve_ik(self.configuration, tasks, dt, self.config.solver, self.config.damping, self.limits)
         self.configuration.integrate_inplace(velocity, dt)
         return {arm: float(np.linalg.norm(self.commanded_pose(arm).translation() - targets[arm].translation()))
                 for arm in ARMS}
@@ -204,8 +260,7 @@ class DualArmTracker:
         def solve(target: mink.SE3, steps: int) -> None:
             task.set_target(target)
             for _ in range(steps):
-                velocity = mink.solve_ik(scratch, [task, hold, self.posture], step, self.config.solver,
-                                         damping=1e-6, limits=limits)
+                velocity = solve_ik(scratch, [task, hold, self.posture], step, self.config.solver, 1e-6, limits)
                 scratch.integrate_inplace(velocity, step)
                 error = task.compute_error(scratch)
                 if np.linalg.norm(error[:3]) < 0.001 and np.linalg.norm(error[3:]) < 0.01:

@@ -63,7 +63,7 @@ from sim.tasks.tea.scene import (
     tool_site,
 )
 from sim.tasks.tea.task import SUBTASKS
-from sim.tasks.tea.tracker import DualArmTracker, TrackerConfig, se3_from_matrix, smooth_pose
+from sim.tasks.tea.tracker import DualArmTracker, ScrewMotion, TrackerConfig, se3_from_matrix
 
 GRASP_DISTANCE = 0.006  # each finger pad this close to the object's geoms for a grasp, metres
 REACH_TOLERANCE = (0.03, 0.15)  # IK error (m, rad) beyond which a keyframe is out of reach (a stall of 1-2 cm in
@@ -149,6 +149,7 @@ class _RunningSkill:
     follow_stall_s: dict = field(default_factory=lambda: dict.fromkeys(ARMS, 0.0))
     no_solution_s: float = 0.0
     homing_from: dict = field(default_factory=dict)  # (arm, keyframe index) -> joint angles at its start
+    motions: dict = field(default_factory=dict)  # (arm, keyframe index) -> its ScrewMotion
 
 
 def _missed(error: tuple[float, float]) -> bool:
@@ -464,7 +465,10 @@ class TeaWorld:
                     target = self.tracker.pose_at(arm, joints)
                 else:
                     self.tracker.set_joint_target(arm, None)
-                    target = smooth_pose(current.pose_from, current.pose_to, phase)
+                    motion = skill.motions.get((arm, current.index))
+                    if motion is None:
+                        motion = skill.motions[arm, current.index] = ScrewMotion(current.pose_from, current.pose_to)
+                    target = motion.smooth(phase)
                 gripper = current.gripper_from + float(minimum_jerk(phase)) * (current.gripper_to - current.gripper_from)
             if skill.tremor_amplitude > 0:
                 phases = skill.tremor_phase[a]
