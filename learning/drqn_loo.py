@@ -84,7 +84,7 @@ def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds
     _drqn_model(model_dir)
     config = DrqnConfig.load(model_dir / "config.json")
     task = read_json_object(model_dir / "model.json", UserError).get("task", "greeting")
-    dataset = load_dataset(data_dir, task)
+    dataset = _dataset(data_dir, task)
     config = dataclasses.replace(config, fps=float(dataset.fps))
     episodes = [e for e in dataset.episodes if e.success]
     groups = sorted({split_key(e) for e in episodes})
@@ -126,6 +126,7 @@ def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds
     finally:
         bar.close()
         _WINDOWS.clear()
+        _DATASETS.clear()
     metrics = summarise_folds([results[g] for g in chosen], len(groups))
     metrics.update({"task": task, "model": str(model_dir), "data": str(data_dir), "config": config.to_dict()})
     write_json_atomic(out / "metrics.json", metrics)
@@ -139,6 +140,16 @@ def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds
 # What a process has read of a dataset, by (dataset folder, configuration): its successful sessions,
 # their listening windows and its frame rate; a worker that runs several folds reads the dataset once.
 _WINDOWS: dict[tuple[str, str], tuple[list[Any], list[ListeningWindow], float]] = {}
+# The dataset itself, by folder: the driver's read serves the folds that run in its process.
+_DATASETS: dict[str, Any] = {}
+
+
+def _dataset(data_dir: str | Path, task: str) -> Any:
+    key = str(Path(data_dir).resolve())
+    if key not in _DATASETS:
+        _DATASETS.clear()  # one dataset at a time
+        _DATASETS[key] = load_dataset(data_dir, task)
+    return _DATASETS[key]
 
 
 def run_fold(model_dir: str, data_dir: str, group: str, progress: bool = False) -> dict[str, Any]:
@@ -149,7 +160,7 @@ def run_fold(model_dir: str, data_dir: str, group: str, progress: bool = False) 
     key = (str(Path(data_dir).resolve()), json.dumps(config.to_dict(), sort_keys=True))
     if key not in _WINDOWS:
         task = read_json_object(Path(model_dir) / "model.json", UserError).get("task", "greeting")
-        dataset = load_dataset(data_dir, task)
+        dataset = _dataset(data_dir, task)
         episodes = [e for e in dataset.episodes if e.success]
         fps = float(dataset.fps)
         windows = dataset_windows(episodes, fps, dataclasses.replace(config, fps=fps),

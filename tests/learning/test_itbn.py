@@ -1,6 +1,8 @@
 """ITBN learning: the BIC score by hand, planted structures, parameters, inference, saving."""
 
 import json
+import subprocess
+import sys
 from itertools import product
 from math import log
 from pathlib import Path
@@ -132,6 +134,29 @@ def test_save_and_load_as_json(greeting_itbn, tmp_path):
         assert np.allclose(loaded.network.get_cpds(node).values, greeting_itbn.network.get_cpds(node).values)
     query = ("prompt", frozenset({"sd"}), {relation_node("sd", "prompt"): "b"}, "ROBOT")
     assert CompiledInference(loaded).posterior(*query) == CompiledInference(greeting_itbn).posterior(*query) == 1.0
+
+
+def test_a_saved_itbn_loads_and_answers_without_pgmpy(greeting_itbn, tmp_path):
+    # Rollout workers load the model and ask the compiled inference; pgmpy (which pulls in torch)
+    # cost each of them seconds to import. A fresh interpreter shows what loading imports.
+    path = tmp_path / "itbn.json"
+    path.write_text(json.dumps(greeting_itbn.to_json()))
+    query = ("prompt", frozenset({"sd"}), {relation_node("sd", "prompt"): "b"}, "ROBOT")
+    script = (
+        "import json, sys\n"
+        "from learning.itbn import Itbn, relation_node\n"
+        "from learning.itbn_inference import CompiledInference\n"
+        f"itbn = Itbn.from_json(json.loads(open({str(path)!r}).read()))\n"
+        f"print(CompiledInference(itbn).posterior('prompt', frozenset({{'sd'}}), {{relation_node('sd', 'prompt'): 'b'}}, 'ROBOT'))\n"
+        "print(sorted(m for m in ('pgmpy', 'torch', 'pandas') if m in sys.modules))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
+                            cwd=Path(__file__).resolve().parents[2])
+    posterior, imported = result.stdout.splitlines()
+    assert float(posterior) == CompiledInference(greeting_itbn).posterior(*query)
+    assert imported == "[]"
+    # The pgmpy network is still there for whoever asks (the pgmpy backend, the tests above).
+    assert set(Itbn.from_json(json.loads(path.read_text())).network.nodes()) == set(greeting_itbn.network.nodes())
 
 
 def test_structure_picture(greeting_itbn):
