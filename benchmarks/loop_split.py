@@ -53,7 +53,8 @@ def main() -> None:
         wall = time.perf_counter() - began
     simulated = sum(e["duration_s"] for e in info["per_episode"])
     outside = wall - inside[0]
-    print(f"tea loop ({args.episodes} oracle episode(s), no rendering): {simulated:.1f} simulated s in {wall:.2f} wall s")
+    print(f"tea loop ({args.episodes} oracle episode(s), no rendering): {simulated:.1f} simulated s "
+          f"in {wall:.2f} wall s")
     print(f"  inside mj_step: {inside[0]:.2f} s; outside: {outside:.2f} s; "
           f"outside per second inside: {outside / inside[0]:.2f}")
 

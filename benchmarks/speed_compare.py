@@ -58,10 +58,10 @@ def raw_scaling(checkout: Path, seconds: float = 8.0) -> float:
     command = [sys.executable, "-c", RAW_PHYSICS, str(HERE), str(seconds)]
     one = float(subprocess.run(command, env=env, cwd=checkout, capture_output=True, text=True, check=True).stdout)
     pair = [subprocess.Popen(command, env=env, cwd=checkout, stdout=subprocess.PIPE, text=True) for _ in range(2)]
-    two = sum(float(process.communicate()[0]) for process in pair)
+    outputs = [process.communicate()[0] for process in pair]
     if any(process.returncode for process in pair):
         raise SystemExit("the raw physics of two processes failed")
-    return two / one
+    return sum(float(output) for output in outputs) / one
 
 
 def run(checkout: Path, args: list[str]) -> str:

@@ -429,9 +429,6 @@ class Itbn:
         """Every node: the events, then the other tables' variables."""
         return list(self.events) + [t.variable for t in self.tables if t.variable not in self.events]
 
-    def table(self, node: str) -> Table:
-        return self._by_variable[node]
-
     def states(self, node: str) -> list[str]:
         return list(self._by_variable[node].states)
 

@@ -42,9 +42,9 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
 
     The stages' episodes, folds and sweep cells run on ``executor`` (default: ``workers`` local
     processes); the results are the same on any. Stages already finished in ``out`` with the same
-    key (code, config, seed, upstream) are not run again; ``OUT/run.json`` lists the stages this call ran and those it found cached. The report
-    covers the sections asked for and any other section that an earlier call finished into ``out``
-    with the same code and counts.
+    key (code, config, seed, upstream) are not run again; ``OUT/run.json`` lists the stages this
+    call ran and those it found cached. The report covers the sections asked for and any other
+    section that an earlier call finished into ``out`` with the same code and counts.
     """
     out = Path(out)
     executor = resolve_executor(executor, workers)

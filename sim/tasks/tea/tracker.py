@@ -73,7 +73,6 @@ class ScrewMotion:
         return self.at(float(np.clip(minimum_jerk(phase), 0.0, 1.0)))
 
 
-
 def solve_ik(configuration: mink.Configuration, tasks: list, dt: float, solver: str, damping: float,
              limits: list) -> np.ndarray:
     """``mink.solve_ik`` (the velocity of one differential-IK step), with DAQP called directly.
