@@ -12,8 +12,13 @@ A skill that fails ends the rollout of a policy that is only told its actions' e
 it cannot tell a failed action from a done one. A policy that sees (a
 :class:`~learning.policies.pretrained.VisualPolicy`) chooses again from what it now sees, and the
 episode goes on until a terminal sub-task's skill succeeds or the time limit; ``recovered`` marks an
-episode that succeeded after a failed skill. ``grasp_slip`` (``tlfd rollout tea --grasp-slip P``)
-makes grasps fail at random (:class:`~sim.tasks.tea.world.TeaWorld`), to measure that recovery.
+episode that succeeded after a failed skill. Before the policy chooses again, the executor runs the
+world's recovery (:meth:`~sim.tasks.tea.world.TeaWorld.start_recovery`): what the failed skill held
+is set back down where it was grasped and the arms go back to rest, so that the next skill starts as
+skills do. The robot is busy meanwhile; the recovery is not a sub-task (it is in the record's
+``recoveries``, not its ``actions``, and no observer is told of it). ``grasp_slip`` (``tlfd
+rollout tea --grasp-slip P``) makes grasps fail at random (:class:`~sim.tasks.tea.world.TeaWorld`),
+to measure that recovery.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from execution.tasks.base import TaskRuntime
 from sim.rendering import SceneRenderer
 from sim.tasks.tea.dataset import CAMERA
 from sim.tasks.tea.task import SUBTASKS, allowed_orders, is_allowed
-from sim.tasks.tea.world import SkillResult, SkillStyle, TeaWorld
+from sim.tasks.tea.world import RECOVER, SkillResult, SkillStyle, TeaWorld
 
 PERCEPTION_FPS = 10  # the tea demonstrations' camera rate (the MSS paper's 10 fps)
 # Every allowed order ends with these: the task is over once one of them has been performed.
@@ -63,7 +68,8 @@ class TeaSession:
         self.frame_sinks: list[Callable[[float, np.ndarray | None], None]] = []
         self.last_frame: np.ndarray | None = None
         self.results: list[SkillResult] = []
-        self._running: str | None = None
+        self.recoveries: list[SkillResult] = []  # the executor's recoveries after failed skills
+        self._running: str | None = None  # a sub-task's label, or RECOVER
         self._running_since = 0.0
         self._ended: list[float] = []
 
@@ -123,7 +129,7 @@ class TeaSession:
     def truth(self) -> GroundTruth:
         """The robot's skills up to now (one still running ends now)."""
         events = [TruthEvent("robot", r.label, r.start_s, r.end_s) for r in self.results]
-        if self._running is not None:
+        if self._running is not None and self._running != RECOVER:
             events.append(TruthEvent("robot", self._running, self._running_since, self.world.t))
         return GroundTruth(self.world.t, tuple(events))
 
@@ -134,11 +140,19 @@ class TeaSession:
             self._collect()
 
     def _collect(self) -> None:
-        if self._running is not None and not self.world.skill_running:
-            result = self.world.skill_result()
-            self.results.append(result)
-            self._ended.append(result.end_s)
+        if self._running is None or self.world.skill_running:
+            return
+        result = self.world.skill_result()
+        if self._running == RECOVER:
+            self.recoveries.append(result)
             self._running = None
+            return
+        self.results.append(result)
+        self._ended.append(result.end_s)
+        self._running = None
+        if not result.success and not self.stop_on_failure and self.world.start_recovery():
+            self._running, self._running_since = RECOVER, self.world.t
+            self._collect()  # a recovery out of reach ends at once
 
     # -- the episode's record --------------------------------------------------------------------
     def effects_order(self) -> list[str]:
@@ -193,6 +207,7 @@ def run_tea_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence
         "failure": failure or None,
         "failed_skills": [[r.label, r.reason] for r in session.results if not r.success],
         "recovered": not failure and any(not r.success for r in session.results),
+        "recoveries": [[r.success, r.reason, round(r.start_s, 6), round(r.end_s, 6)] for r in session.recoveries],
         "effects_order": session.effects_order(),
         "task_state": world.task_state(),
         "effect_times_s": {k: None if v is None else round(v, 6) for k, v in world.task_timeline().items()},
@@ -214,7 +229,7 @@ class TeaRecorder(RolloutRecorder):
 
     def finish(self, session: TeaSession) -> None:
         self.lane("timeline/robot", [(r.label if r.success else f"{r.label} (failed)", r.start_s, r.end_s)
-                                     for r in session.results])
+                                     for r in session.results + session.recoveries])
         for label, t in session.world.task_timeline().items():
             if t is not None:
                 self.recorder.state(t, f"timeline/effects/{label}", "reached")

@@ -113,15 +113,20 @@ def test_grasp_slip_fails_the_grasps_and_a_seeing_policy_goes_on_choosing(traine
     _, root = trained
     out = tmp_path / "r"
     assert main(["rollout", "tea", "--model", str(root / "maxent"), "--observer", "learned", "--episodes", "1",
-                 "--grasp-slip", "1.0", "--time-limit", "12", "--out", str(out)]) == 0
+                 "--grasp-slip", "1.0", "--time-limit", "24", "--out", str(out)]) == 0
     info = json.loads((out / "eval_info.json").read_text())
     episode = info["per_episode"][0]
-    # Both learned sub-tasks grasp (the knob, the pitcher): every attempt fails, at a grasp or at a
-    # precondition that an earlier slip left unmet (a pitcher knocked over), and the policy, which
-    # sees rather than being told, goes on choosing until the time limit.
+    # Both learned sub-tasks grasp (the knob, the pitcher): every attempt fails at its grasp, and the
+    # policy, which sees rather than being told, goes on choosing until the time limit. After each
+    # failure the executor opens the hand and takes the arms back to rest before the next choice,
+    # so every attempt fails at its grasp again, not at a precondition the last one left unmet.
     assert len(episode["actions"]) >= 2 and len(episode["failed_skills"]) == len(episode["actions"])
-    assert "slipped" in episode["failed_skills"][0][1]
-    assert all("slipped" in reason or reason.startswith("precondition") for _, reason in episode["failed_skills"])
+    assert all("slipped" in reason for _, reason in episode["failed_skills"])
+    recoveries = episode["recoveries"]
+    assert len(recoveries) >= len(episode["actions"]) - 1 and all(ok for ok, *_ in recoveries)
+    for (_, _, failed_end), (_, _, start, end), (_, next_start, _) in zip(
+            episode["action_times_s"], recoveries, episode["action_times_s"][1:]):
+        assert start == failed_end and next_start >= end > start + 2.0  # the robot was busy recovering
     assert not episode["success"] and not episode["recovered"] and episode["failure"].startswith("no turn_off_oven")
     assert info["grasp_slip"] == 1.0 and info["recovery"] == {"episodes_with_failed_skill": 1, "recovered": 0}
     # Out of range, or on a task with no grasps: one line, exit 2.

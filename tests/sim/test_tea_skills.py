@@ -12,7 +12,7 @@ import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 from sim.tasks.tea.keyframes import FORMAT, SKILLS_DIR, load_skill, load_trajectory
 from sim.tasks.tea.task import CANONICAL_ORDER, SUBTASKS, allowed_orders
 from sim.tasks.tea.scene import held_body
-from sim.tasks.tea.world import SkillStyle, TeaWorld
+from sim.tasks.tea.world import RECOVER, SkillStyle, TeaWorld
 
 FAST_STARTS = 1  # in CI; with `-m slow` the other starts make 10 per skill
 SLOW_STARTS = 10
@@ -195,3 +195,62 @@ def test_an_injected_grasp_slip_fails_the_grasp_and_the_same_skill_then_runs_fro
     check_skill(world, "add_teabag", ())
     with pytest.raises(ValueError, match="grasp_slip"):
         TeaWorld(grasp_slip=1.5)
+
+
+def at_rest(world: TeaWorld) -> bool:
+    return all(np.allclose(world.tracker.arm_q(arm), world.tracker.home_arm_q(arm), atol=0.02)
+               for arm in ("left", "right"))
+
+
+def test_recovery_after_a_slip_lets_go_of_what_the_other_hand_holds_and_the_skill_then_succeeds():
+    # add_water's left hand holds the cup when the right's pitcher grasp slips (fault stream 0 at
+    # p 0.5 draws 0.64 for the cup, then 0.27 for the pitcher). Without recovery the next skill fails
+    # its precondition ("the left gripper still holds the cup"); the recovery opens the right hand,
+    # lets go of the cup where it stands and takes both arms back to rest.
+    world = TeaWorld(np.random.default_rng(3), np.random.default_rng(0), grasp_slip=0.5,
+                     fault_rng=np.random.default_rng(0))
+    assert not world.start_recovery()  # at rest, nothing held: nothing to do
+    result = world.run_skill("add_water")
+    assert not result.success and "'grip the pitcher'" in result.reason and "slipped" in result.reason
+    assert held_body(world.model, world.data, "left") == "cup"
+    cup = world.data.body("cup").xpos.copy()
+    assert world.start_recovery()
+    with pytest.raises(RuntimeError, match="still running"):
+        world.start_skill("add_water")
+    while world.skill_running:
+        world.step()
+    recovery = world.skill_result()
+    assert recovery.label == RECOVER and recovery.success, recovery.reason
+    assert recovery.start_s == result.end_s and recovery.end_s - recovery.start_s > 3.0
+    assert all(held_body(world.model, world.data, arm) is None for arm in ("left", "right")) and at_rest(world)
+    assert np.linalg.norm(world.data.body("cup").xpos - cup) < 0.005
+    world.grasp_slip = 0.0
+    check_skill(world, "add_water", ())
+
+
+def test_recovery_carries_a_lifted_object_back_to_where_it_was_grasped():
+    # add_milk stopped 6 s in (an executor's stop), the jug lifted 9 cm and moved 5 cm: the recovery
+    # carries it back level, sets it down where it was grasped (measured within 2 mm), lets go and
+    # goes back to rest; add_milk then runs from the start and pours.
+    world = TeaWorld(np.random.default_rng(3), np.random.default_rng(0))
+    jug = world.data.body("milk_jug").xpos.copy()
+    world.start_skill("add_milk")
+    while world.t < 6.0:
+        world.step()
+    assert world.data.body("milk_jug").xpos[2] - jug[2] > 0.05
+    world.abort_skill("stopped by the executor")
+    stopped = world.skill_result()
+    assert not stopped.success and stopped.reason == "stopped by the executor"
+    assert held_body(world.model, world.data, "left") == "milk_jug"
+    with pytest.raises(RuntimeError, match="no skill"):
+        world.abort_skill("again")
+    assert world.start_recovery()
+    while world.skill_running:
+        world.step()
+    recovery = world.skill_result()
+    assert recovery.success, recovery.reason
+    assert recovery.tracking_error_max_m < MAX_TRACKING_ERROR and recovery.tracking_error_mean_m < MEAN_TRACKING_ERROR
+    assert np.linalg.norm(world.data.body("milk_jug").xpos - jug) < 0.006
+    assert world.data.body("milk_jug").xmat[8] > np.cos(0.1)  # upright
+    assert held_body(world.model, world.data, "left") is None and at_rest(world)
+    check_skill(world, "add_milk", ())

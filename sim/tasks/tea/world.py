@@ -28,6 +28,15 @@ are weld equalities switched on when the fingers have closed on the object (see
 :func:`sim.tasks.tea.scene.attach_grasp`); they are switched off when the gripper opens. A failed
 skill keeps what it holds.
 
+:meth:`TeaWorld.start_recovery` is the executor's step after a failed skill (not a sub-task, and
+no keyframe file: its motions are built from where the arms are). One arm after the other, an arm
+that holds something carries it back, level, to the pose it was grasped from (at the height it
+is at, at least :data:`RECOVERY_CLEARANCE` over that pose), sets it down and lets go (the oven
+knob, which is not free, is let go where it is); an arm whose fingers closed on
+nothing opens them; then each lifts its hand and goes back to rest, as the skills end. The arm
+that holds nothing moves first, out of the way. It runs like a skill (same IK, same failure
+checks), labelled :data:`RECOVER`, and succeeds when no gripper holds anything at its end.
+
 ``grasp_slip`` injects a fault for tests of recovery: each grasp fails with that probability when
 the fingers close (drawn from ``fault_rng``), and the skill stops there as when they close on
 nothing. With the default 0 nothing is drawn and the world is as without it.
@@ -53,7 +62,6 @@ from sim.tasks.tea.scene import (
     HOME_KEY,
     ROBOT_PREFIX,
     TEA_OBJECTS,
-    arm_joints,
     attach_grasp,
     build_tea_spec,
     finger_pad_geoms,
@@ -72,6 +80,10 @@ UPRIGHT_TOLERANCE = 0.35  # rad an object may lean before a skill refuses to han
 SETTLE_S = 0.3  # held after the last keyframe, before the effect is judged
 IK_STALL = (0.02, 0.3)  # IK residual (m) held this long (s): cannot converge
 FOLLOW_STALL = (0.05, 0.5)  # tool this far from its target (m) this long (s): cannot follow
+RECOVER = "recover"  # the label of :meth:`TeaWorld.start_recovery`'s motion (not a sub-task)
+RECOVERY_CLEARANCE = 0.05  # m over its grasp pose a held object is carried back at, at least (it goes at the
+# height it is at when higher: a jug lifted 9 cm near the robot's body is out of reach 15 cm up, measured)
+HAND_UP = 0.08  # m the hand rises after letting go, before going back to rest
 
 
 @dataclass(frozen=True)
@@ -209,6 +221,7 @@ class TeaWorld:
         self._traced = 0
         self._skill: _RunningSkill | None = None
         self._result: SkillResult | None = None
+        self._grasp_pose: dict[str, mink.SE3] = {}  # each arm's tool target when it last grasped
 
     @property
     def t(self) -> float:
@@ -241,13 +254,37 @@ class TeaWorld:
         if reason:
             self._result = SkillResult(label, False, reason, self.t, self.t, 0.0, 0.0)
             return
+        self._begin(label, segments, style.tremor_m, style.tremor_hz,
+                    self.rng.uniform(0.0, 2 * np.pi, size=(len(ARMS), 3, 2)))
+
+    def start_recovery(self) -> bool:
+        """Begin the executor's recovery after a failed skill (see the module docstring).
+
+        Returns False when there is nothing to recover (nothing held, both arms at rest with
+        their hands open); otherwise its :meth:`skill_result`, labelled :data:`RECOVER`, comes
+        when it ends, at once when a pose is out of reach. Draws nothing from ``rng``.
+        """
+        if self._skill is not None:
+            raise RuntimeError(f"skill {self._skill.label!r} is still running")
+        self._result = None
+        mujoco.mj_forward(self.model, self.data)
+        segments = self._recovery_segments()
+        if not any(segments.values()):
+            return False
+        reason = self._reach_failure(segments)
+        if reason:
+            self._result = SkillResult(RECOVER, False, reason, self.t, self.t, 0.0, 0.0)
+        else:
+            self._begin(RECOVER, segments, 0.0, 6.0, np.zeros((len(ARMS), 3, 2)))
+        return True
+
+    def _begin(self, label: str, segments: dict[str, list[_Segment]], tremor_m: float, tremor_hz: float,
+               phases: np.ndarray) -> None:
         duration = max(s.end for arm_segments in segments.values() for s in arm_segments)
-        phases = self.rng.uniform(0.0, 2 * np.pi, size=(len(ARMS), 3, 2))
         events = sorted(((segment.start if segment.releases else segment.end, arm, segment)
                          for arm in ARMS for segment in segments[arm] if segment.releases or segment.grasp),
                         key=lambda event: event[0])
-        self._skill = _RunningSkill(label, self.t, duration + SETTLE_S, segments, style.tremor_m,
-                                    style.tremor_hz, phases, events)
+        self._skill = _RunningSkill(label, self.t, duration + SETTLE_S, segments, tremor_m, tremor_hz, phases, events)
 
     def step(self) -> None:
         """Advance one control tick: grasps, IK (at an interval's start), position commands, physics
@@ -275,9 +312,20 @@ class TeaWorld:
             return
         if failure is not None:
             self._finish(skill, False, failure)
+        elif self.t - skill.start_s >= skill.duration and skill.label == RECOVER:
+            held = [f"the {arm} gripper still holds the {body}" for arm in ARMS
+                    if (body := held_body(self.model, self.data, arm)) is not None]
+            self._finish(skill, not held, "; ".join(held))
         elif self.t - skill.start_s >= skill.duration:
             done = self.effects.task_state()[skill.label]
             self._finish(skill, done, "" if done else f"effect not achieved: {self.effects.effect_summary(skill.label)}")
+
+    def abort_skill(self, reason: str) -> None:
+        """Stop the running skill where it is, as a failure with ``reason`` (an executor's stop);
+        what it holds stays held, as after any failure."""
+        if self._skill is None:
+            raise RuntimeError("no skill is running")
+        self._finish(self._skill, False, reason)
 
     def run_skill(self, label: str, style: SkillStyle = SkillStyle(),
                   on_tick: Callable[[float], None] | None = None) -> SkillResult:
@@ -402,6 +450,50 @@ class TeaWorld:
             pose[k.arm], closed[k.arm] = target, k.gripper_closed
         return segments
 
+    def _recovery_segments(self) -> dict[str, list[_Segment]]:
+        """The motions of :meth:`start_recovery`, one arm after the other, from the arms' present poses."""
+        segments: dict[str, list[_Segment]] = {arm: [] for arm in ARMS}
+        held = {arm: held_body(self.model, self.data, arm) for arm in ARMS}
+        clock, index = 0.0, 0
+        for arm in sorted(ARMS, key=lambda arm: held[arm] is not None):  # the free arm first, out of the way
+            start = pose = self._site_pose(tool_site(arm))
+            body = held[arm]
+            at_rest = np.allclose(self.tracker.arm_q(arm), self.tracker.home_arm_q(arm), atol=0.01)
+            if body is None and at_rest and self._gripper[arm] >= GRIPPER_OPEN - 1e-6:
+                continue
+            gripper = GRIPPER_CLOSED if body is not None else self._gripper[arm]
+            moves: list[tuple[mink.SE3, float, float, str]] = []  # (pose, gripper, duration, note)
+            if body is not None and body in TEA_OBJECTS:  # a free object goes back; the knob is let go where it is
+                grasp = self._grasp_pose[arm]
+                placed = mink.SE3.from_rotation_and_translation(grasp.rotation(), grasp.translation() + [0, 0, 0.002])
+                offset = (placed.inverse() @ pose).log()
+                if np.linalg.norm(offset[:3]) > 0.01 or np.linalg.norm(offset[3:]) > 0.1:
+                    lifted = pose.translation().copy()
+                    lifted[2] = max(lifted[2], grasp.translation()[2] + RECOVERY_CLEARANCE)
+                    over = np.array([*grasp.translation()[:2], lifted[2]])
+                    moves += [(mink.SE3.from_rotation_and_translation(grasp.rotation(), lifted), GRIPPER_CLOSED, 1.5,
+                               f"lift the {body} and level it"),
+                              (mink.SE3.from_rotation_and_translation(grasp.rotation(), over), GRIPPER_CLOSED, 2.0,
+                               f"carry the {body} over its place"),
+                              (placed, GRIPPER_CLOSED, 1.5, f"set the {body} down")]
+                    pose = placed
+                moves.append((pose, GRIPPER_OPEN, 0.6, f"let go of the {body}"))
+            elif body is not None:
+                moves.append((pose, GRIPPER_OPEN, 0.6, f"let go of the {body}"))
+            elif gripper < GRIPPER_OPEN - 1e-6:
+                moves.append((pose, GRIPPER_OPEN, 0.6, "open the hand"))
+            if pose.translation()[2] < self._home_tool[arm].translation()[2]:
+                moves.append((mink.SE3.from_rotation_and_translation(
+                    pose.rotation(), pose.translation() + [0.0, 0.0, HAND_UP]), GRIPPER_OPEN, 1.0, "hand up"))
+            moves.append((self._home_tool[arm], GRIPPER_OPEN, 2.0, "back to rest"))  # the last: a joint-space move
+            pose = start
+            for i, (target, gripper_to, duration, note) in enumerate(moves):
+                segments[arm].append(_Segment(index, arm, clock, clock + duration, pose, target, gripper, gripper_to,
+                                              None, gripper < GRIPPER_OPEN / 2 <= gripper_to and body is not None,
+                                              f"recovery: {note}", i == len(moves) - 1))
+                pose, gripper, clock, index = target, gripper_to, clock + duration, index + 1
+        return segments
+
     def _reach_failure(self, segments: dict[str, list[_Segment]]) -> str:
         for arm, arm_segments in segments.items():
             if not arm_segments:
@@ -432,6 +524,7 @@ class TeaWorld:
                 if miss:
                     return f"grasp failed at keyframe {segment.index} ({segment.note!r}): {miss}"
                 attach_grasp(self.model, self.data, arm, segment.grasp)
+                self._grasp_pose[arm] = segment.pose_to
                 self._hold_opening(arm)
         return None
 
