@@ -25,6 +25,20 @@ camera that loses every frame gets no decision, and the episode times out). A sk
 is seen, not reported: the policy chooses again from the frames of the attempt, and repeating the
 sub-task is a valid choice.
 
+**An attempt too short to be the sub-task.** The frames of a failed attempt look like the sub-task
+begun (an arm reaching for the jug), and the R-GCN reads them as that sub-task: with no more than
+the above, the policy takes a slipped grasp for milk added. So the policy also reasons about the
+attempt's interval. ``model.json``'s ``durations_s`` holds each sub-task's shortest duration in
+the training demonstrations. When the frames since the policy's last decision span less than
+``attempt_share`` (0.9) of that duration for the sub-task it chose, the attempt is taken as not
+done: its frames are set aside, the memory (*history*, *seen*) stays as it was before it, and the
+policy decides again from the state it decided on last time. That state is unchanged, so it
+chooses the same sub-task again: it retries. The span is measured on the camera's frame times from
+the policy's own decision times; the loop asks for a decision only while the robot is idle (as it
+always has), so the span is the attempt's, with up to a second of waiting. An attempt that fails
+late, after most of its duration, is not caught this way. A model trained before ``durations_s``
+existed takes every attempt as done.
+
 On disk (``tlfd train tea --features [--policy maxent]``): ``config.json`` (``"type": "maxent"``,
 :class:`~learning.policies.configuration_maxent.MaxEntConfig`), ``model.json`` (the terminal
 sub-tasks, the training split) and ``features/`` (the backbone, thresholds, rankings and the fitted
@@ -77,6 +91,16 @@ def terminal_subtasks(episodes) -> list[str]:
     return sorted(ends)
 
 
+def shortest_durations(episodes) -> dict[str, float]:
+    """Each sub-task's shortest labelled duration in the demonstrations, seconds."""
+    shortest: dict[str, float] = {}
+    for episode in episodes:
+        for segment in episode.segments:
+            duration = round(float(segment.end_s - segment.start_s), 6)
+            shortest[segment.label] = min(shortest.get(segment.label, duration), duration)
+    return dict(sorted(shortest.items()))
+
+
 class TeaVisualPolicy(VisualPolicy):
     """What the tea's visual policies share: a ``config`` (windows, fps), a ``record`` (``training``,
     ``terminal``), ``labels``, and the last sub-task chosen."""
@@ -121,7 +145,9 @@ class FeaturePolicy(TeaVisualPolicy):
     def reset(self) -> None:
         self.decisions: list[Decision] = []
         self._pending: list[np.ndarray] = []  # frames seen since the last decision
+        self._pending_times: list[float] = []
         self._seen_until = -np.inf
+        self._decided_at: float | None = None
         self._background: np.ndarray | None = None
         self._history: np.ndarray | None = None
         self._seen: np.ndarray | None = None
@@ -141,6 +167,7 @@ class FeaturePolicy(TeaVisualPolicy):
             if self._background is None:
                 self._background = frame
             self._pending.append(frame)
+            self._pending_times.append(float(t))
             self._seen_until = float(t)
 
     def state(self, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -153,12 +180,33 @@ class FeaturePolicy(TeaVisualPolicy):
         seen = shown if self._seen is None else np.maximum(self._seen, shown)
         return np.concatenate([recent[self.features], history[self.features], seen]), recent, history, seen
 
+    def attempt_too_short(self) -> tuple[str, float, float] | None:
+        """(sub-task, span s, shortest demonstrated s) when the frames since the last decision span
+        less than ``attempt_share`` of the shortest demonstration of the sub-task then chosen."""
+        if self._last_action is None or self._decided_at is None or not self._pending_times:
+            return None
+        shortest = self.record.get("durations_s", {}).get(self._last_action)
+        span = self._pending_times[-1] - self._decided_at
+        if shortest is None or span >= self.config.attempt_share * shortest:
+            return None
+        return self._last_action, span, float(shortest)
+
     def _decide(self, t: float) -> str | None:
         if not self._pending:
             return None  # nothing seen since the last decision: no new state to decide on
         from learning.perception.modeling_itr import clip_indices
 
         began = time.perf_counter()
+        short = self.attempt_too_short()
+        if short is not None:  # not done: decide again from the state before the attempt (see the module docstring)
+            last = self._last
+            choice = int(np.argmax(last["probabilities"]))
+            label = self.labels[choice]
+            self.latencies_s.append(time.perf_counter() - began)
+            self._last = {**last, "t": t, "frames": len(self._pending), "short": short}
+            self._pending, self._pending_times, self._decided_at, self._last_action = [], [], t, label
+            self.decisions.append(Decision(t, label, "action", float(last["probabilities"][choice])))
+            return label
         pending = np.stack(self._pending)
         clip = pending[clip_indices(0, len(pending), self.model.config.clip_frames)]
         state, recent, history, seen = self.state(clip)
@@ -168,8 +216,10 @@ class FeaturePolicy(TeaVisualPolicy):
         label = self.labels[choice]
         preview = pending[clip_indices(0, len(pending), PREVIEW_FRAMES)]
         self._last = {"t": t, "probabilities": probabilities, "recent": recent, "history": history,
-                      "seen": seen, "frames": len(pending), "preview": np.concatenate(list(preview), axis=1)}
+                      "seen": seen, "frames": len(pending), "preview": np.concatenate(list(preview), axis=1),
+                      "short": None}
         self._history, self._seen, self._pending, self._last_action = history, seen, [], label
+        self._pending_times, self._decided_at = [], t
         self.decisions.append(Decision(t, label, "action", float(probabilities[choice])))
         return label
 
@@ -182,8 +232,13 @@ class FeaturePolicy(TeaVisualPolicy):
         shown = self.features[:10]
         rows = "\n".join(f"| {f} | {last['recent'][f]:.2f} | {last['history'][f]:.2f} |" for f in shown)
         seen = ", ".join(f"{label} {p:.2f}" for label, p in zip(self.labels, last["seen"]))
+        short = last["short"]
+        retry = "" if short is None else (
+            f"the attempt at {short[0]} was seen for {short[1]:.1f} s, less than {self.config.attempt_share:g} of "
+            f"its shortest demonstration ({short[2]:.1f} s): taken as not done, decided again from the state "
+            f"before it\n\n")
         text = (f"**last decision at {last['t']:.1f} s**: {self._last_action} "
-                f"(p = {max(candidates.values()):.3f}) from a clip of {last['frames']} frames\n\n"
+                f"(p = {max(candidates.values()):.3f}) from a clip of {last['frames']} frames\n\n{retry}"
                 f"seen done (the R-GCN's most probable over a clip so far): {seen}\n\n"
                 f"{self.type} over the top {len(self.features)} {self.config.ranking} features; the first ten "
                 f"(value / threshold):\n\n| feature | recent | history |\n|---|---|---|\n{rows}")
@@ -216,6 +271,10 @@ class FeaturePolicy(TeaVisualPolicy):
         if not (isinstance(record.get("terminal"), list) and record["terminal"]
                 and isinstance(record.get("training"), dict)):
             raise ModelError(f"{path}: fields 'terminal' (sub-tasks) and 'training' (an object) are needed")
+        durations = record.get("durations_s", {})
+        if not (isinstance(durations, dict) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in durations.values())):
+            raise ModelError(f"{path}: 'durations_s' must map sub-tasks to positive seconds")
         features_model = FeatureModel.load(model_dir / "features")
         features, maxent, bc = load_policies(model_dir / "features", features_model.labels)
         if len(features) != min(config.top_features, features_model.config.bottleneck):
@@ -241,6 +300,7 @@ class FeaturePolicy(TeaVisualPolicy):
         config.save(out_dir / "config.json")
         write_json_atomic(out_dir / "model.json", {
             "format": FORMAT, "version": VERSION, "policy": cls.type, "terminal": terminal_subtasks(episodes),
+            "durations_s": shortest_durations(episodes),
             "features": record["features"], "ranking": record["ranking"],
             "training": {**data.info, "test_groups": split.get("test", []), "train_groups": split.get("train", [])}})
         if report is not None:

@@ -90,6 +90,54 @@ def test_the_policy_sees_camera_frames_only_and_chooses_while_the_robot_is_idle(
         VisualPolicy.see(policy, PerceptionWindow(0.0, 1.0, np.zeros(1), np.zeros((1, 32, 32, 3), np.uint8)))
 
 
+def test_an_attempt_too_short_to_be_the_subtask_is_taken_as_not_done_and_tried_again(trained):
+    data, root = trained
+    policy = make_policy(root / "maxent")
+    # model.json keeps each sub-task's shortest demonstrated duration (from the training split).
+    train = set(policy.training["features"]["split"]["train_episodes"])
+    shortest = {}
+    for path in sorted((data / "episodes").glob("*/segments.json")):
+        if int(path.parent.name) in train:
+            for segment in json.loads(path.read_text()):
+                duration = segment["end_s"] - segment["start_s"]
+                shortest[segment["label"]] = min(shortest.get(segment["label"], duration), duration)
+    assert set(policy.record["durations_s"]) == {"turn_on_oven", "add_water"}
+    assert policy.record["durations_s"] == pytest.approx(shortest, abs=1e-6)
+    rng = np.random.default_rng(0)
+
+    def film(start: float, end: float) -> int:
+        times = np.round(np.arange(start + 0.1, end + 1e-9, 0.1), 6)
+        policy.see(CameraFrames(times, rng.integers(0, 255, (len(times), 32, 32, 3), dtype=np.uint8)))
+        return len(times)
+
+    film(0.0, 1.0)
+    first = policy.decide(1.0)
+    before = policy.snapshot(1.0)
+    history, seen = policy._history, policy._seen
+    # An attempt seen for 3 s, far less than 0.9 of the shortest demonstration: not done. The policy
+    # decides again from the state before it, so it chooses the same sub-task with the same odds.
+    film(1.0, 4.0)
+    assert policy.decide(4.0) == first
+    again = policy.snapshot(4.0)
+    assert again.candidates == before.candidates and "taken as not done" in again.text
+    assert policy._history is history and policy._seen is seen  # the attempt left no trace in the memory
+    # An attempt as long as the demonstrations: a new state from its own frames (those since 4.0 s only).
+    span = policy.config.attempt_share * policy.record["durations_s"][first] + 0.5
+    frames = film(4.0, 4.0 + span)
+    policy.decide(4.0 + span)
+    after = policy.snapshot(4.0 + span)
+    assert "taken as not done" not in after.text and f"a clip of {frames} frames" in after.text
+    assert policy._history is not history
+    # attempt_share 0 takes every attempt as done.
+    policy.reset()
+    policy.config.attempt_share = 0.0
+    film(0.0, 1.0)
+    policy.decide(1.0)
+    film(1.0, 2.0)
+    policy.decide(2.0)
+    assert "taken as not done" not in policy.snapshot(2.0).text
+
+
 def test_frame_drop_one_times_out_without_a_decision(trained, tmp_path, capsys):
     _, root = trained
     out = tmp_path / "r"
