@@ -145,8 +145,7 @@ class FeaturePolicy(TeaVisualPolicy):
     def reset(self) -> None:
         self.decisions: list[Decision] = []
         self._pending: list[np.ndarray] = []  # frames seen since the last decision
-        self._pending_times: list[float] = []
-        self._seen_until = -np.inf
+        self._seen_until = -np.inf  # the time of the last frame seen (of the last pending one, when any)
         self._decided_at: float | None = None
         self._background: np.ndarray | None = None
         self._history: np.ndarray | None = None
@@ -167,7 +166,6 @@ class FeaturePolicy(TeaVisualPolicy):
             if self._background is None:
                 self._background = frame
             self._pending.append(frame)
-            self._pending_times.append(float(t))
             self._seen_until = float(t)
 
     def state(self, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -183,10 +181,10 @@ class FeaturePolicy(TeaVisualPolicy):
     def attempt_too_short(self) -> tuple[str, float, float] | None:
         """(sub-task, span s, shortest demonstrated s) when the frames since the last decision span
         less than ``attempt_share`` of the shortest demonstration of the sub-task then chosen."""
-        if self._last_action is None or self._decided_at is None or not self._pending_times:
+        if self._last_action is None or self._decided_at is None or not self._pending:
             return None
         shortest = self.record.get("durations_s", {}).get(self._last_action)
-        span = self._pending_times[-1] - self._decided_at
+        span = self._seen_until - self._decided_at
         if shortest is None or span >= self.config.attempt_share * shortest:
             return None
         return self._last_action, span, float(shortest)
@@ -204,7 +202,7 @@ class FeaturePolicy(TeaVisualPolicy):
             label = self.labels[choice]
             self.latencies_s.append(time.perf_counter() - began)
             self._last = {**last, "t": t, "frames": len(self._pending), "short": short}
-            self._pending, self._pending_times, self._decided_at, self._last_action = [], [], t, label
+            self._pending, self._decided_at, self._last_action = [], t, label
             self.decisions.append(Decision(t, label, "action", float(last["probabilities"][choice])))
             return label
         pending = np.stack(self._pending)
@@ -219,7 +217,7 @@ class FeaturePolicy(TeaVisualPolicy):
                       "seen": seen, "frames": len(pending), "preview": np.concatenate(list(preview), axis=1),
                       "short": None}
         self._history, self._seen, self._pending, self._last_action = history, seen, [], label
-        self._pending_times, self._decided_at = [], t
+        self._decided_at = t
         self.decisions.append(Decision(t, label, "action", float(probabilities[choice])))
         return label
 

@@ -312,13 +312,18 @@ class TeaWorld:
             return
         if failure is not None:
             self._finish(skill, False, failure)
-        elif self.t - skill.start_s >= skill.duration and skill.label == RECOVER:
+        elif self.t - skill.start_s >= skill.duration:
+            self._finish(skill, *self._judge(skill.label))
+
+    def _judge(self, label: str) -> tuple[bool, str]:
+        """(success, reason) of a skill that ran to its end: its effect in the task state, or for
+        the recovery, that no gripper holds anything."""
+        if label == RECOVER:
             held = [f"the {arm} gripper still holds the {body}" for arm in ARMS
                     if (body := held_body(self.model, self.data, arm)) is not None]
-            self._finish(skill, not held, "; ".join(held))
-        elif self.t - skill.start_s >= skill.duration:
-            done = self.effects.task_state()[skill.label]
-            self._finish(skill, done, "" if done else f"effect not achieved: {self.effects.effect_summary(skill.label)}")
+            return not held, "; ".join(held)
+        done = self.effects.task_state()[label]
+        return done, "" if done else f"effect not achieved: {self.effects.effect_summary(label)}"
 
     def abort_skill(self, reason: str) -> None:
         """Stop the running skill where it is, as a failure with ``reason`` (an executor's stop);
@@ -456,37 +461,37 @@ class TeaWorld:
         held = {arm: held_body(self.model, self.data, arm) for arm in ARMS}
         clock, index = 0.0, 0
         for arm in sorted(ARMS, key=lambda arm: held[arm] is not None):  # the free arm first, out of the way
-            start = pose = self._site_pose(tool_site(arm))
+            pose = self._site_pose(tool_site(arm))
             body = held[arm]
             at_rest = np.allclose(self.tracker.arm_q(arm), self.tracker.home_arm_q(arm), atol=0.01)
             if body is None and at_rest and self._gripper[arm] >= GRIPPER_OPEN - 1e-6:
                 continue
             gripper = GRIPPER_CLOSED if body is not None else self._gripper[arm]
             moves: list[tuple[mink.SE3, float, float, str]] = []  # (pose, gripper, duration, note)
-            if body is not None and body in TEA_OBJECTS:  # a free object goes back; the knob is let go where it is
-                grasp = self._grasp_pose[arm]
-                placed = mink.SE3.from_rotation_and_translation(grasp.rotation(), grasp.translation() + [0, 0, 0.002])
-                offset = (placed.inverse() @ pose).log()
-                if np.linalg.norm(offset[:3]) > 0.01 or np.linalg.norm(offset[3:]) > 0.1:
-                    lifted = pose.translation().copy()
-                    lifted[2] = max(lifted[2], grasp.translation()[2] + RECOVERY_CLEARANCE)
-                    over = np.array([*grasp.translation()[:2], lifted[2]])
-                    moves += [(mink.SE3.from_rotation_and_translation(grasp.rotation(), lifted), GRIPPER_CLOSED, 1.5,
-                               f"lift the {body} and level it"),
-                              (mink.SE3.from_rotation_and_translation(grasp.rotation(), over), GRIPPER_CLOSED, 2.0,
-                               f"carry the {body} over its place"),
-                              (placed, GRIPPER_CLOSED, 1.5, f"set the {body} down")]
-                    pose = placed
-                moves.append((pose, GRIPPER_OPEN, 0.6, f"let go of the {body}"))
-            elif body is not None:
-                moves.append((pose, GRIPPER_OPEN, 0.6, f"let go of the {body}"))
+            here = pose  # where the moves so far leave the tool
+            if body is not None:
+                if body in TEA_OBJECTS:  # a free object goes back; the knob is let go where it is
+                    grasp = self._grasp_pose[arm]
+                    placed = mink.SE3.from_rotation_and_translation(grasp.rotation(),
+                                                                    grasp.translation() + [0, 0, 0.002])
+                    offset = (placed.inverse() @ here).log()
+                    if np.linalg.norm(offset[:3]) > 0.01 or np.linalg.norm(offset[3:]) > 0.1:
+                        lifted = here.translation().copy()
+                        lifted[2] = max(lifted[2], grasp.translation()[2] + RECOVERY_CLEARANCE)
+                        over = np.array([*grasp.translation()[:2], lifted[2]])
+                        moves += [(mink.SE3.from_rotation_and_translation(grasp.rotation(), lifted), GRIPPER_CLOSED,
+                                   1.5, f"lift the {body} and level it"),
+                                  (mink.SE3.from_rotation_and_translation(grasp.rotation(), over), GRIPPER_CLOSED,
+                                   2.0, f"carry the {body} over its place"),
+                                  (placed, GRIPPER_CLOSED, 1.5, f"set the {body} down")]
+                        here = placed
+                moves.append((here, GRIPPER_OPEN, 0.6, f"let go of the {body}"))
             elif gripper < GRIPPER_OPEN - 1e-6:
-                moves.append((pose, GRIPPER_OPEN, 0.6, "open the hand"))
-            if pose.translation()[2] < self._home_tool[arm].translation()[2]:
+                moves.append((here, GRIPPER_OPEN, 0.6, "open the hand"))
+            if here.translation()[2] < self._home_tool[arm].translation()[2]:
                 moves.append((mink.SE3.from_rotation_and_translation(
-                    pose.rotation(), pose.translation() + [0.0, 0.0, HAND_UP]), GRIPPER_OPEN, 1.0, "hand up"))
+                    here.rotation(), here.translation() + [0.0, 0.0, HAND_UP]), GRIPPER_OPEN, 1.0, "hand up"))
             moves.append((self._home_tool[arm], GRIPPER_OPEN, 2.0, "back to rest"))  # the last: a joint-space move
-            pose = start
             for i, (target, gripper_to, duration, note) in enumerate(moves):
                 segments[arm].append(_Segment(index, arm, clock, clock + duration, pose, target, gripper, gripper_to,
                                               None, gripper < GRIPPER_OPEN / 2 <= gripper_to and body is not None,
