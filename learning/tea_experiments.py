@@ -5,6 +5,8 @@
 - **Fig. 4a**: accuracy against the number of top-ranked features (5 to 30), temporal (R-GCN
   erasure) against spatial (linear model) ranking, the max-entropy policy on every training
   demonstration;
+- **Fig. 4a by demonstrations** (``fig4a_demos``): the same with 3, 5 and 8 training
+  demonstrations (Fig. 4b's subsets), where the accuracy has room to tell the rankings apart;
 - **Fig. 4b**: accuracy against the number of training demonstrations, both rankings, top 30;
 - **Fig. 5**: the max-entropy policy against behaviour cloning, top 30 temporal features, against
   the number of demonstrations;
@@ -38,6 +40,7 @@ FEATURE_COUNTS = (5, 10, 15, 20, 25, 30)
 DEMO_COUNTS = (3, 5, 8, 12, 15, 20, 25, 30, 36)
 FRAME_LOSSES = (0.0, 0.1, 0.2, 0.3, 0.4)
 TOP = 30
+FIG4A_DEMO_COUNTS = (3, 5, 8)
 
 
 def _subsets(episodes: Sequence[int], size: int, draws: int, rng: np.random.Generator) -> list[list[int]]:
@@ -58,8 +61,6 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
                     progress: bool = True, executor: Executor | None = None) -> dict[str, Any]:
     """Every experiment of the module's docstring, the sweep's cells on ``executor`` (default: here,
     one after another); writes ``out/experiments.json`` and the plots."""
-    from tqdm import tqdm
-
     say = report or (lambda line: None)
     split = model.record["split"]
     train_ids = [i for i in split["train_episodes"] if i in episodes_by_index]
@@ -71,55 +72,22 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
     decisions = all_decisions(model, episodes, 0.0, progress)
     train, test = decisions.of(train_ids), decisions.of(test_ids)
     rankings = {kind: model.record["rankings"][kind]["overall"] for kind in ("temporal", "spatial")}
-    rng = np.random.default_rng(seed)
-
     top = min(TOP, model.config.bottleneck)
     results: dict[str, Any] = {"held_out_decisions": len(test), "training_demonstrations": len(train_ids),
                                "held_out_demonstrations": len(test_ids), "test_demonstrators": split["test"],
                                "top": top, "draws": draws, "l2": l2}
-    counts = [n for n in FEATURE_COUNTS if n <= model.config.bottleneck]
-    # Every cell, keyed (figure, series, x, draw); the subsets drawn in the same order as ever.
-    cells: dict[tuple[str, str, str, int], tuple[Any, ...]] = {}
-    for kind in rankings:
-        for n in counts:
-            cells[("fig4a", kind, str(n), 0)] = ("maxent", train, rankings[kind][:n], classes, l2, seed, test)
-    demo_counts = sorted({min(n, len(train_ids)) for n in DEMO_COUNTS})
-    for n in demo_counts:
-        subsets = _subsets(train_ids, n, draws, rng)
-        for d, subset in enumerate(subsets):
-            fit_on = train.of(subset)
-            for kind in rankings:
-                cells[("fig4b", kind, str(n), d)] = ("maxent", fit_on, rankings[kind][:top], classes, l2, seed, test)
-            for policy in ("maxent", "bc"):
-                cells[("fig5", policy, str(n), d)] = (policy, fit_on, rankings["temporal"][:top], classes, l2, seed,
-                                                      test)
-    scores: dict[tuple[str, str, str, int], float] = {}
-    bar = tqdm(total=len(cells), desc="experiment cells", unit="cell", disable=not progress)
-
-    def finished(key: tuple[str, str, str, int], value: float) -> None:
-        scores[key] = value
-        bar.update(1)
-
-    try:
-        (executor or LocalExecutor(1)).run_each(score_cell, cells, finished)
-    finally:
-        bar.close()
-
-    def figure(name: str, series: Sequence[str], xs: Sequence[int]) -> dict[str, dict[str, float]]:
-        """The mean over draws of each (series, x) of a figure, in the order of ``xs``."""
-        return {s: {str(n): float(np.mean([v for (f, s2, x, _), v in sorted(scores.items())
-                                           if f == name and s2 == s and x == str(n)]))
-                    for n in xs} for s in series}
-
-    results["fig4a"] = figure("fig4a", list(rankings), counts)
+    results.update(run_sweep(train, test, train_ids, rankings, classes, top, model.config.bottleneck, draws, seed,
+                             l2, progress, executor))
     say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): " + "; ".join(
         f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4a"].items()))
-    fig4b, fig5 = figure("fig4b", list(rankings), demo_counts), figure("fig5", ("maxent", "bc"), demo_counts)
-    results["fig4b"], results["fig5"] = fig4b, fig5
+    for size, by_kind in results["fig4a_demos"].items():
+        say(f"Fig. 4a ({size} demonstrations, mean of {draws} subsets): " + "; ".join(
+            f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in by_kind.items()))
     say(f"Fig. 4b (maxent, top {top}): " + "; ".join(
-        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in fig4b.items()))
+        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4b"].items()))
     say(f"Fig. 5 (top {top} temporal): " + "; ".join(
-        f"{policy} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for policy, row in fig5.items()))
+        f"{policy} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items())
+        for policy, row in results["fig5"].items()))
 
     maxent = fit_policy("maxent", train, rankings["temporal"][:top], classes, l2=l2)
     table: dict[str, float] = {}
@@ -136,8 +104,73 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
     return results
 
 
+def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], rankings: dict[str, Sequence[int]],
+              classes: int, top: int, bottleneck: int, draws: int = 5, seed: int = 0, l2: float = 1e-2,
+              progress: bool = False, executor: Executor | None = None) -> dict[str, Any]:
+    """Fig. 4a, 4a by demonstrations, 4b and 5 from the decisions of the training and held-out
+    demonstrations: each a mapping series -> x -> mean accuracy over the draws.
+
+    ``fig4a_demos`` is Fig. 4a again with fewer demonstrations (``FIG4A_DEMO_COUNTS``), where the
+    paper reads its claim ("for the same number of samples and task-features"; 5 temporal features
+    from 5 demonstrations against 25 spatial ones): size -> ranking -> features -> accuracy. Its
+    subsets are Fig. 4b's at the same size, so its top-``top`` column is Fig. 4b's point.
+    """
+    from tqdm import tqdm
+
+    rng = np.random.default_rng(seed)
+    counts = [n for n in FEATURE_COUNTS if n <= bottleneck]
+    # Every cell, keyed (figure, series, x, draw); the subsets drawn in the same order as ever.
+    cells: dict[tuple[str, str, str, int], tuple[Any, ...]] = {}
+    for kind in rankings:
+        for n in counts:
+            cells[("fig4a", kind, str(n), 0)] = ("maxent", train, rankings[kind][:n], classes, l2, seed, test)
+    demo_counts = sorted({min(n, len(train_ids)) for n in DEMO_COUNTS})
+    grid_sizes = sorted({n for n in FIG4A_DEMO_COUNTS if n < len(train_ids)})
+    for n in demo_counts:
+        subsets = _subsets(train_ids, n, draws, rng)
+        for d, subset in enumerate(subsets):
+            fit_on = train.of(subset)
+            for kind in rankings:
+                cells[("fig4b", kind, str(n), d)] = ("maxent", fit_on, rankings[kind][:top], classes, l2, seed, test)
+                if n in grid_sizes:
+                    for features in counts:
+                        if features != top:  # the top column is Fig. 4b's cell
+                            cells[(f"fig4a@{n}", kind, str(features), d)] = (
+                                "maxent", fit_on, rankings[kind][:features], classes, l2, seed, test)
+            for policy in ("maxent", "bc"):
+                cells[("fig5", policy, str(n), d)] = (policy, fit_on, rankings["temporal"][:top], classes, l2, seed,
+                                                      test)
+    scores: dict[tuple[str, str, str, int], float] = {}
+    bar = tqdm(total=len(cells), desc="experiment cells", unit="cell", disable=not progress)
+
+    def finished(key: tuple[str, str, str, int], value: float) -> None:
+        scores[key] = value
+        bar.update(1)
+
+    try:
+        (executor or LocalExecutor(1)).run_each(score_cell, cells, finished)
+    finally:
+        bar.close()
+
+    def mean(name: str, series: str, x: int) -> float:
+        return float(np.mean([v for (f, s, x2, _), v in sorted(scores.items())
+                              if f == name and s == series and x2 == str(x)]))
+
+    def figure(name: str, series: Sequence[str], xs: Sequence[int]) -> dict[str, dict[str, float]]:
+        """The mean over draws of each (series, x) of a figure, in the order of ``xs``."""
+        return {s: {str(n): mean(name, s, n) for n in xs} for s in series}
+
+    return {"fig4a": figure("fig4a", list(rankings), counts),
+            "fig4a_demos": {str(n): {kind: {str(f): mean("fig4b" if f == top else f"fig4a@{n}", kind,
+                                                         n if f == top else f)
+                                            for f in counts} for kind in rankings} for n in grid_sizes},
+            "fig4b": figure("fig4b", list(rankings), demo_counts),
+            "fig5": figure("fig5", ("maxent", "bc"), demo_counts)}
+
+
 def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:
-    """fig4a.png, fig4b.png, fig5.png and table1_frame_loss.png; none without matplotlib."""
+    """fig4a.png, fig4a_demos.png, fig4b.png, fig5.png and table1_frame_loss.png; none without
+    matplotlib."""
     from learning.perception.itr_plots import _pyplot, _save
 
     plt = _pyplot()
@@ -160,6 +193,21 @@ def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:
         _save(figure, out / f"{name}.png")
         plt.close(figure)
         drawn.append(f"{name}.png")
+    if results.get("fig4a_demos"):
+        figure, axis = plt.subplots(figsize=(6, 4))
+        for colour, (size, by_kind) in enumerate(results["fig4a_demos"].items()):
+            for kind, row in by_kind.items():
+                axis.plot([int(k) for k in row], [100 * v for v in row.values()], marker="o", color=f"C{colour}",
+                          linestyle="-" if kind == "temporal" else "--", label=f"{kind}, {size} demonstrations")
+        axis.set_xlabel("top-ranked features")
+        axis.set_ylabel("accuracy on held-out demonstrators (%)")
+        axis.set_ylim(0, 105)
+        axis.set_title("Fig. 4a with fewer demonstrations (maxent)")
+        axis.legend(fontsize="small")
+        figure.tight_layout()
+        _save(figure, out / "fig4a_demos.png")
+        plt.close(figure)
+        drawn.append("fig4a_demos.png")
     figure, axis = plt.subplots(figsize=(6, 4))
     row = results["table1_frame_loss"]
     axis.plot(list(row), [100 * v for v in row.values()], marker="o")
