@@ -53,16 +53,24 @@ class Decisions:
     actions: np.ndarray  # (n,) index into the labels
     episodes: np.ndarray  # (n,) the episode's index
     seen: np.ndarray | None = None  # (n, labels); None: a state of the two feature halves only
+    recent_only: bool = False  # the paper's state alone (section III-C): the last clip's features
 
     def states(self, features: Sequence[int]) -> np.ndarray:
         features = list(features)
+        if self.recent_only:
+            return self.recent[:, features]
         parts = [self.recent[:, features], self.history[:, features]]
         return np.concatenate(parts + ([self.seen] if self.seen is not None else []), axis=1)
 
     def of(self, episodes: Sequence[int]) -> "Decisions":
         keep = np.isin(self.episodes, np.asarray(list(episodes)))
         return Decisions(self.recent[keep], self.history[keep], self.actions[keep], self.episodes[keep],
-                         None if self.seen is None else self.seen[keep])
+                         None if self.seen is None else self.seen[keep], self.recent_only)
+
+    def paper_state(self) -> "Decisions":
+        """The same decisions with the paper's state only (*recent*): what the features alone carry,
+        without the history and *seen* that tell what has been done."""
+        return Decisions(self.recent, self.history, self.actions, self.episodes, self.seen, True)
 
     def __len__(self) -> int:
         return len(self.actions)

@@ -10,6 +10,12 @@
 - **Fig. 4b**: accuracy against the number of training demonstrations, both rankings, top 30;
 - **Fig. 5**: the max-entropy policy against behaviour cloning, top 30 temporal features, against
   the number of demonstrations;
+- **The paper's state** (``paper_state``: Fig. 4a, 4a by demonstrations and 4b again): the
+  policies fitted on the last clip's features alone (section III-C). Our state adds *history* and
+  *seen* (:mod:`learning.tea_decisions`), and *seen* (the R-GCN's reading of the clips) tells what
+  has been done whatever the features: on canonical-order tea it gives 100% with 5 features of
+  either ranking and 3 demonstrations, which leaves the rankings nothing to differ on. With the
+  features alone, the ranking is what the policy sees;
 - **Table I**: accuracy with 0 to 40% of each held-out segment's frames removed (half from its
   start, half from its end), top 30 temporal.
 
@@ -78,11 +84,23 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
                                "top": top, "draws": draws, "l2": l2}
     results.update(run_sweep(train, test, train_ids, rankings, classes, top, model.config.bottleneck, draws, seed,
                              l2, progress, executor))
+    paper = run_sweep(train.paper_state(), test.paper_state(), train_ids, rankings, classes, top,
+                      model.config.bottleneck, draws, seed, l2, progress, executor, policies=("maxent",))
+    results["paper_state"] = {name: paper[name] for name in ("fig4a", "fig4a_demos", "fig4b")}
     say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): " + "; ".join(
         f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4a"].items()))
     for size, by_kind in results["fig4a_demos"].items():
         say(f"Fig. 4a ({size} demonstrations, mean of {draws} subsets): " + "; ".join(
             f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in by_kind.items()))
+    for size, by_kind in results["paper_state"]["fig4a_demos"].items():
+        say(f"Fig. 4a, the paper's state ({size} demonstrations): " + "; ".join(
+            f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in by_kind.items()))
+    say(f"Fig. 4a, the paper's state ({len(train_ids)} demonstrations): " + "; ".join(
+        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items())
+        for kind, row in results["paper_state"]["fig4a"].items()))
+    say(f"Fig. 4b, the paper's state (top {top}): " + "; ".join(
+        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items())
+        for kind, row in results["paper_state"]["fig4b"].items()))
     say(f"Fig. 4b (maxent, top {top}): " + "; ".join(
         f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4b"].items()))
     say(f"Fig. 5 (top {top} temporal): " + "; ".join(
@@ -106,14 +124,16 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
 
 def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], rankings: dict[str, Sequence[int]],
               classes: int, top: int, bottleneck: int, draws: int = 5, seed: int = 0, l2: float = 1e-2,
-              progress: bool = False, executor: Executor | None = None) -> dict[str, Any]:
+              progress: bool = False, executor: Executor | None = None,
+              policies: Sequence[str] = ("maxent", "bc")) -> dict[str, Any]:
     """Fig. 4a, 4a by demonstrations, 4b and 5 from the decisions of the training and held-out
     demonstrations: each a mapping series -> x -> mean accuracy over the draws.
 
     ``fig4a_demos`` is Fig. 4a again with fewer demonstrations (``FIG4A_DEMO_COUNTS``), where the
     paper reads its claim ("for the same number of samples and task-features"; 5 temporal features
     from 5 demonstrations against 25 spatial ones): size -> ranking -> features -> accuracy. Its
-    subsets are Fig. 4b's at the same size, so its top-``top`` column is Fig. 4b's point.
+    subsets are Fig. 4b's at the same size, so its top-``top`` column is Fig. 4b's point. Fig. 5
+    compares ``policies`` (the max-entropy policy and BC).
     """
     from tqdm import tqdm
 
@@ -137,7 +157,7 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
                         if features != top:  # the top column is Fig. 4b's cell
                             cells[(f"fig4a@{n}", kind, str(features), d)] = (
                                 "maxent", fit_on, rankings[kind][:features], classes, l2, seed, test)
-            for policy in ("maxent", "bc"):
+            for policy in policies:
                 cells[("fig5", policy, str(n), d)] = (policy, fit_on, rankings["temporal"][:top], classes, l2, seed,
                                                       test)
     scores: dict[tuple[str, str, str, int], float] = {}
@@ -165,12 +185,12 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
                                                          n if f == top else f)
                                             for f in counts} for kind in rankings} for n in grid_sizes},
             "fig4b": figure("fig4b", list(rankings), demo_counts),
-            "fig5": figure("fig5", ("maxent", "bc"), demo_counts)}
+            "fig5": figure("fig5", policies, demo_counts)}
 
 
 def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:
-    """fig4a.png, fig4a_demos.png, fig4b.png, fig5.png and table1_frame_loss.png; none without
-    matplotlib."""
+    """fig4a.png, fig4a_demos.png, paper_state_fig4a.png, fig4b.png, fig5.png and
+    table1_frame_loss.png; none without matplotlib."""
     from learning.perception.itr_plots import _pyplot, _save
 
     plt = _pyplot()
@@ -193,21 +213,29 @@ def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:
         _save(figure, out / f"{name}.png")
         plt.close(figure)
         drawn.append(f"{name}.png")
-    if results.get("fig4a_demos"):
+    demos = results["training_demonstrations"]
+    grids = [("fig4a_demos", "Fig. 4a by demonstrations (maxent)", results.get("fig4a_demos"), results["fig4a"])]
+    if "paper_state" in results:
+        paper = results["paper_state"]
+        grids.append(("paper_state_fig4a", "Fig. 4a, the paper's state (last clip only)", paper["fig4a_demos"],
+                      paper["fig4a"]))
+    for name, title, by_size, full in grids:
+        if not by_size:
+            continue
         figure, axis = plt.subplots(figsize=(6, 4))
-        for colour, (size, by_kind) in enumerate(results["fig4a_demos"].items()):
+        for colour, (size, by_kind) in enumerate([*by_size.items(), (str(demos), full)]):
             for kind, row in by_kind.items():
                 axis.plot([int(k) for k in row], [100 * v for v in row.values()], marker="o", color=f"C{colour}",
                           linestyle="-" if kind == "temporal" else "--", label=f"{kind}, {size} demonstrations")
         axis.set_xlabel("top-ranked features")
         axis.set_ylabel("accuracy on held-out demonstrators (%)")
         axis.set_ylim(0, 105)
-        axis.set_title("Fig. 4a with fewer demonstrations (maxent)")
-        axis.legend(fontsize="small")
+        axis.set_title(title)
+        axis.legend(fontsize="x-small")
         figure.tight_layout()
-        _save(figure, out / "fig4a_demos.png")
+        _save(figure, out / f"{name}.png")
         plt.close(figure)
-        drawn.append("fig4a_demos.png")
+        drawn.append(f"{name}.png")
     figure, axis = plt.subplots(figsize=(6, 4))
     row = results["table1_frame_loss"]
     axis.plot(list(row), [100 * v for v in row.values()], marker="o")

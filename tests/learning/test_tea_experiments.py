@@ -43,3 +43,24 @@ def test_fig4a_by_demonstrations_separates_the_rankings_and_shares_fig4b_subsets
     # The full-data Fig. 4a and the sizes of 4b and 5.
     assert results["fig4a"]["temporal"]["5"] >= 0.9 > results["fig4a"]["spatial"]["5"]
     assert list(results["fig4b"]["temporal"]) == ["3", "5", "8"] == list(results["fig5"]["bc"])
+
+
+def test_the_papers_state_is_the_last_clips_features_alone():
+    """*seen* that names the next sub-task carries the full state; the paper's state (the recent
+    features, noise here) does not have it."""
+    rng = np.random.default_rng(5)
+    train_ids, test_ids = list(range(6)), list(range(6, 9))
+    train, test = (_decisions(ids, rng) for ids in (train_ids, test_ids))
+    for decisions in (train, test):
+        decisions.recent[:] = rng.uniform(0.0, 1.0, size=decisions.recent.shape)
+        decisions.seen = np.eye(CLASSES)[decisions.actions]
+    paper = train.paper_state()
+    assert np.array_equal(paper.states([3, 1]), train.recent[:, [3, 1]])
+    assert paper.of([0, 1]).recent_only and len(paper.of([0, 1])) == 2 * STEPS
+    assert train.states([3, 1]).shape == (len(train), 2 + 2 + CLASSES)
+    rankings = {"temporal": list(range(B)), "spatial": list(range(B - 1, -1, -1))}
+    full = run_sweep(train, test, train_ids, rankings, CLASSES, top=30, bottleneck=B, draws=1, policies=("maxent",))
+    alone = run_sweep(paper, test.paper_state(), train_ids, rankings, CLASSES, top=30, bottleneck=B, draws=1,
+                      policies=("maxent",))
+    assert min(full["fig4a"]["temporal"].values()) == 1.0
+    assert max(alone["fig4a"]["temporal"].values()) <= 0.6  # chance is 0.25
