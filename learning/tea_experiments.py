@@ -55,6 +55,12 @@ def _subsets(episodes: Sequence[int], size: int, draws: int, rng: np.random.Gene
     return [sorted(rng.choice(episodes, size=size, replace=False).tolist()) for _ in range(draws)]
 
 
+def _series(rows: dict[str, dict[str, float]]) -> str:
+    """``temporal 5: 100%, 10: 96%; spatial ...``: a figure's series for the log."""
+    return "; ".join(f"{name} " + ", ".join(f"{x}: {100 * v:.0f}%" for x, v in row.items())
+                     for name, row in rows.items())
+
+
 def score_cell(kind: str, fit_on: Decisions, features: Sequence[int], classes: int, l2: float, seed: int,
                evaluate_on: Decisions) -> float:
     """One cell of the sweep, as an executor's job: the accuracy on ``evaluate_on`` of a ``kind`` policy
@@ -87,25 +93,16 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
     paper = run_sweep(train.paper_state(), test.paper_state(), train_ids, rankings, classes, top,
                       model.config.bottleneck, draws, seed, l2, progress, executor, policies=("maxent",))
     results["paper_state"] = {name: paper[name] for name in ("fig4a", "fig4a_demos", "fig4b")}
-    say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): " + "; ".join(
-        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4a"].items()))
+    paper_state = results["paper_state"]
+    say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): {_series(results['fig4a'])}")
     for size, by_kind in results["fig4a_demos"].items():
-        say(f"Fig. 4a ({size} demonstrations, mean of {draws} subsets): " + "; ".join(
-            f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in by_kind.items()))
-    for size, by_kind in results["paper_state"]["fig4a_demos"].items():
-        say(f"Fig. 4a, the paper's state ({size} demonstrations): " + "; ".join(
-            f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in by_kind.items()))
-    say(f"Fig. 4a, the paper's state ({len(train_ids)} demonstrations): " + "; ".join(
-        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items())
-        for kind, row in results["paper_state"]["fig4a"].items()))
-    say(f"Fig. 4b, the paper's state (top {top}): " + "; ".join(
-        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items())
-        for kind, row in results["paper_state"]["fig4b"].items()))
-    say(f"Fig. 4b (maxent, top {top}): " + "; ".join(
-        f"{kind} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items()) for kind, row in results["fig4b"].items()))
-    say(f"Fig. 5 (top {top} temporal): " + "; ".join(
-        f"{policy} " + ", ".join(f"{n}: {100 * v:.0f}%" for n, v in row.items())
-        for policy, row in results["fig5"].items()))
+        say(f"Fig. 4a ({size} demonstrations, mean of {draws} subsets): {_series(by_kind)}")
+    for size, by_kind in paper_state["fig4a_demos"].items():
+        say(f"Fig. 4a, the paper's state ({size} demonstrations): {_series(by_kind)}")
+    say(f"Fig. 4a, the paper's state ({len(train_ids)} demonstrations): {_series(paper_state['fig4a'])}")
+    say(f"Fig. 4b, the paper's state (top {top}): {_series(paper_state['fig4b'])}")
+    say(f"Fig. 4b (maxent, top {top}): {_series(results['fig4b'])}")
+    say(f"Fig. 5 (top {top} temporal): {_series(results['fig5'])}")
 
     maxent = fit_policy("maxent", train, rankings["temporal"][:top], classes, l2=l2)
     table: dict[str, float] = {}
