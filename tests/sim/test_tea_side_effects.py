@@ -6,17 +6,19 @@ failed in the 100-episode oracle run before the skills were fixed: episode 5 (th
 pouring, brushed the knob back to off), 17, 43 and 94 (the reach check jumped from pose to
 pose and stuck at a joint limit: "9 to 11 cm out of reach"), 69 and 89 (the scooping
 spoon's handle swept the milk jug over: layouts with the jug in the scoop's sweep are now drawn
-again, and episode 89's placement is a new one)."""
+again, and episode 89's placement is a new one). One more is from a learned rollout (seed 9401,
+episode 85), where the reach check's look-ahead stalled by chance."""
 
 import numpy as np
 import pytest
 
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
+import mujoco
 from execution.rollout import rollout_seeds
 from sim.tasks.tea.effects import EffectParameters
 from sim.tasks.tea.scene import build_tea_spec, scoop_blocked
 from sim.tasks.tea.task import CANONICAL_ORDER
-from sim.tasks.tea.world import TeaWorld
+from sim.tasks.tea.world import TeaWorld, _trajectory
 
 
 def rollout_layout(index: int) -> TeaWorld:
@@ -43,6 +45,26 @@ def test_reach_check_looks_closer_before_calling_a_pose_near_the_body_out_of_rea
     world.arrange_done(("turn_on_oven", "add_water", "add_teabag", "add_sugar"))
     world.start_skill("add_milk")
     assert world.skill_running, world.skill_result().reason
+
+
+def test_reach_check_has_the_trackers_own_steps_as_its_last_word():
+    # There both look-ahead checks stalled 9.4 cm short of the milk jug's handle; fresh, the same
+    # checks passed. The policy chose add_milk 245 times until the time limit.
+    layout, world_seq, _observer = rollout_seeds(9401, 100)[85].spawn(3)
+    world = TeaWorld(np.random.default_rng(layout), np.random.default_rng(world_seq))
+    for label in ("turn_on_oven", "add_water"):  # they leave the arms at rest, give or take an ulp
+        assert world.run_skill(label).success
+    segments = world._resolve(_trajectory("add_milk"), 1.0)["left"]
+    fine = world.tracker.reach_error("left", [s.pose_to for s in segments], iterations=200, waypoints=20,
+                                     waypoint_iterations=10)
+    assert max(error[0] for error in fine) > 0.05  # the premise: the look-ahead stalls from here
+    assert max(error[0] for error in world._follow_errors("left", segments)) < 0.005
+    world.start_skill("add_milk")
+    assert world.skill_running, world.skill_result().reason
+    world.data.joint("milk_jug").qpos[:3] = [1.1, 0.0, 0.75]  # out of reach: the dry run says so too
+    mujoco.mj_forward(world.model, world.data)
+    far = world._resolve(_trajectory("add_milk"), 1.0)["left"]
+    assert max(error[0] for error in world._follow_errors("left", far)) > 0.2
 
 
 def test_pouring_leaves_the_oven_knob_where_it_was():

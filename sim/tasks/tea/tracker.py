@@ -234,6 +234,55 @@ class DualArmTracker:
         return {arm: float(np.linalg.norm(self.commanded_pose(arm).translation() - targets[arm].translation()))
                 for arm in ARMS}
 
+    def follow_error(self, arm: str, path: list[mink.SE3 | None], dt: float, marks: list[int],
+                     settle: int = 10) -> list[tuple[float, float]]:
+        """A dry run of :meth:`track` for ``arm``: whether it can follow ``path`` from the commanded pose.
+
+        One IK step of ``dt`` towards each pose of ``path`` in turn, as the tracker steps, with its
+        costs, posture and every one of its limits (speeds and collisions included); the other arm
+        holds its commanded pose. ``None`` in ``path`` is a joint-space move back to rest (the arm's
+        joints set to home). After each pose whose index is in ``marks`` (a keyframe's end) up to
+        ``settle`` more steps towards it (the next keyframe starts at rest), then its (position m,
+        rotation rad) error is recorded. A step without a QP solution counts as an infinite error
+        at the marks after it. The commanded configuration is left as it was.
+
+        It costs a solve per 20 ms of motion, so :class:`~sim.tasks.tea.world.TeaWorld` runs it only
+        when :meth:`reach_error` finds a keyframe out of reach: its big strides can stall in a local
+        minimum that a difference of one ulp in the start decides.
+        """
+        scratch = mink.Configuration(self.model, self.configuration.q.copy())
+        task = mink.FrameTask(tool_site(arm), "site", position_cost=self.config.position_cost,
+                              orientation_cost=self.config.orientation_cost)
+        other = ARMS[1 - ARMS.index(arm)]
+        hold = mink.FrameTask(tool_site(other), "site", position_cost=self.config.position_cost,
+                              orientation_cost=self.config.orientation_cost)
+        hold.set_target_from_configuration(scratch)
+        posture = mink.PostureTask(self.model, cost=self.config.posture_cost)
+        posture.set_target(self.home_q)
+        wanted, errors, stuck = set(marks), [], False
+        for i, pose in enumerate(path):
+            if pose is None:
+                q = scratch.q.copy()
+                q[self._arm_qpos[arm]] = self.home_q[self._arm_qpos[arm]]
+                scratch.update(q)
+                pose = scratch.get_transform_frame_to_world(tool_site(arm), "site")
+            task.set_target(pose)
+            for _ in range(1 + (settle if i in wanted else 0)):
+                if stuck:
+                    break
+                try:
+                    velocity = solve_ik(scratch, [task, hold, posture], dt, self.config.solver, self.config.damping,
+                                        self.limits)
+                except mink.NoSolutionFound:
+                    stuck = True
+                    break
+                scratch.integrate_inplace(velocity, dt)
+            if i in wanted:
+                error = task.compute_error(scratch)
+                errors.append((float("inf"), float("inf")) if stuck else
+                              (float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))))
+        return errors
+
     def reach_error(self, arm: str, targets: list[mink.SE3], iterations: int = 80, step: float = 0.05,
                     waypoints: int = 8, waypoint_iterations: int = 6) -> list[tuple[float, float]]:
         """Whether ``arm`` can reach ``targets`` in turn from the commanded pose, without moving.

@@ -509,12 +509,35 @@ class TeaWorld:
                 # A finer look before giving up: near the robot's own body the quick check's IK can
                 # stall 1-2 cm short of a keyframe and then miss the next by 9 cm (measured).
                 errors = self.tracker.reach_error(arm, targets, iterations=200, waypoints=20, waypoint_iterations=10)
+            if any(map(_missed, errors)):
+                # The last word: the tracker's own steps along the skill's path. The finer look
+                # too can stall there, by chance: a layout of seed 9401 (episode 85) passed it
+                # fresh and missed by 9.4 cm after add_water, from joint angles one ulp apart;
+                # the skill itself tracked within 11 mm.
+                errors = self._follow_errors(arm, arm_segments)
             for segment, error in zip(arm_segments, errors):
                 if _missed(error):
                     position, rotation = error
                     return (f"out of reach: the {arm} arm misses keyframe {segment.index} ({segment.note!r}) by "
                             f"{position * 100:.1f} cm, {np.degrees(rotation):.0f} deg")
         return ""
+
+    def _follow_errors(self, arm: str, segments: list[_Segment]) -> list[tuple[float, float]]:
+        """Each keyframe's error in a dry run of the tracker along ``segments`` (see
+        :meth:`DualArmTracker.follow_error`): their screw paths under the minimum-jerk law, a pose
+        per IK interval; a move back to rest in joint space."""
+        horizon = self.TICKS_PER_SOLVE * self.dt
+        path: list[mink.SE3 | None] = []
+        marks = []
+        for segment in segments:
+            steps = max(1, int(round((segment.end - segment.start) / horizon)))
+            if segment.homing:
+                path += [None] * steps
+            else:
+                motion = ScrewMotion(segment.pose_from, segment.pose_to)
+                path += [motion.smooth((k + 1) / steps) for k in range(steps)]
+            marks.append(len(path) - 1)
+        return self.tracker.follow_error(arm, path, horizon, marks)
 
     def _skill_events(self, skill: _RunningSkill, elapsed: float) -> str | None:
         """The grasps and releases due at ``elapsed`` (checked every tick)."""
