@@ -91,7 +91,7 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
     results.update(run_sweep(train, test, train_ids, rankings, classes, top, model.config.bottleneck, draws, seed,
                              l2, progress, executor))
     paper = run_sweep(train.paper_state(), test.paper_state(), train_ids, rankings, classes, top,
-                      model.config.bottleneck, draws, seed, l2, progress, executor, policies=("maxent",))
+                      model.config.bottleneck, draws, seed, l2, progress, executor, policies=())
     results["paper_state"] = {name: paper[name] for name in ("fig4a", "fig4a_demos", "fig4b")}
     paper_state = results["paper_state"]
     say(f"Fig. 4a (maxent, {len(train_ids)} demonstrations): {_series(results['fig4a'])}")
@@ -130,7 +130,8 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
     paper reads its claim ("for the same number of samples and task-features"; 5 temporal features
     from 5 demonstrations against 25 spatial ones): size -> ranking -> features -> accuracy. Its
     subsets are Fig. 4b's at the same size, so its top-``top`` column is Fig. 4b's point. Fig. 5
-    compares ``policies`` (the max-entropy policy and BC).
+    compares ``policies`` (none: no Fig. 5); its max-entropy row is Fig. 4b's temporal one, the same
+    fits.
     """
     from tqdm import tqdm
 
@@ -155,8 +156,9 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
                             cells[(f"fig4a@{n}", kind, str(features), d)] = (
                                 "maxent", fit_on, rankings[kind][:features], classes, l2, seed, test)
             for policy in policies:
-                cells[("fig5", policy, str(n), d)] = (policy, fit_on, rankings["temporal"][:top], classes, l2, seed,
-                                                      test)
+                if policy != "maxent":  # Fig. 5's max-entropy policy is Fig. 4b's temporal cell
+                    cells[("fig5", policy, str(n), d)] = (policy, fit_on, rankings["temporal"][:top], classes, l2,
+                                                          seed, test)
     scores: dict[tuple[str, str, str, int], float] = {}
     bar = tqdm(total=len(cells), desc="experiment cells", unit="cell", disable=not progress)
 
@@ -177,12 +179,16 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
         """The mean over draws of each (series, x) of a figure, in the order of ``xs``."""
         return {s: {str(n): mean(name, s, n) for n in xs} for s in series}
 
+    def grid_point(n: int, kind: str, features: int) -> float:
+        return mean("fig4b", kind, n) if features == top else mean(f"fig4a@{n}", kind, features)
+
+    fig4b = figure("fig4b", list(rankings), demo_counts)
     return {"fig4a": figure("fig4a", list(rankings), counts),
-            "fig4a_demos": {str(n): {kind: {str(f): mean("fig4b" if f == top else f"fig4a@{n}", kind,
-                                                         n if f == top else f)
-                                            for f in counts} for kind in rankings} for n in grid_sizes},
-            "fig4b": figure("fig4b", list(rankings), demo_counts),
-            "fig5": figure("fig5", policies, demo_counts)}
+            "fig4a_demos": {str(n): {kind: {str(f): grid_point(n, kind, f) for f in counts} for kind in rankings}
+                            for n in grid_sizes},
+            "fig4b": fig4b,
+            "fig5": {policy: dict(fig4b["temporal"]) if policy == "maxent" else figure("fig5", [policy], demo_counts)[policy]
+                     for policy in policies}}
 
 
 def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:
@@ -211,11 +217,10 @@ def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:
         plt.close(figure)
         drawn.append(f"{name}.png")
     demos = results["training_demonstrations"]
-    grids = [("fig4a_demos", "Fig. 4a by demonstrations (maxent)", results.get("fig4a_demos"), results["fig4a"])]
-    if "paper_state" in results:
-        paper = results["paper_state"]
-        grids.append(("paper_state_fig4a", "Fig. 4a, the paper's state (last clip only)", paper["fig4a_demos"],
-                      paper["fig4a"]))
+    paper = results["paper_state"]
+    grids = [("fig4a_demos", "Fig. 4a by demonstrations (maxent)", results["fig4a_demos"], results["fig4a"]),
+             ("paper_state_fig4a", "Fig. 4a, the paper's state (last clip only)", paper["fig4a_demos"],
+              paper["fig4a"])]
     for name, title, by_size, full in grids:
         if not by_size:
             continue

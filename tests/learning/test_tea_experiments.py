@@ -43,6 +43,7 @@ def test_fig4a_by_demonstrations_separates_the_rankings_and_shares_fig4b_subsets
     # The full-data Fig. 4a and the sizes of 4b and 5.
     assert results["fig4a"]["temporal"]["5"] >= 0.9 > results["fig4a"]["spatial"]["5"]
     assert list(results["fig4b"]["temporal"]) == ["3", "5", "8"] == list(results["fig5"]["bc"])
+    assert results["fig5"]["maxent"] == results["fig4b"]["temporal"]  # the same fits
 
 
 def test_the_papers_state_is_the_last_clips_features_alone():

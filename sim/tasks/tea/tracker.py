@@ -243,23 +243,17 @@ class DualArmTracker:
         holds its commanded pose. ``None`` in ``path`` is a joint-space move back to rest (the arm's
         joints set to home). After each pose whose index is in ``marks`` (a keyframe's end) up to
         ``settle`` more steps towards it (the next keyframe starts at rest), then its (position m,
-        rotation rad) error is recorded. A step without a QP solution counts as an infinite error
-        at the marks after it. The commanded configuration is left as it was.
+        rotation rad) error is recorded. A step without a QP solution ends the run: an infinite
+        error at every mark from there. The commanded configuration is left as it was.
 
         It costs a solve per 20 ms of motion, so :class:`~sim.tasks.tea.world.TeaWorld` runs it only
         when :meth:`reach_error` finds a keyframe out of reach: its big strides can stall in a local
         minimum that a difference of one ulp in the start decides.
         """
-        scratch = mink.Configuration(self.model, self.configuration.q.copy())
-        task = mink.FrameTask(tool_site(arm), "site", position_cost=self.config.position_cost,
-                              orientation_cost=self.config.orientation_cost)
-        other = ARMS[1 - ARMS.index(arm)]
-        hold = mink.FrameTask(tool_site(other), "site", position_cost=self.config.position_cost,
-                              orientation_cost=self.config.orientation_cost)
-        hold.set_target_from_configuration(scratch)
+        scratch, task, hold = self._dry_run_tasks(arm, self.config.position_cost, self.config.orientation_cost)
         posture = mink.PostureTask(self.model, cost=self.config.posture_cost)
         posture.set_target(self.home_q)
-        wanted, errors, stuck = set(marks), [], False
+        wanted, errors = set(marks), []
         for i, pose in enumerate(path):
             if pose is None:
                 q = scratch.q.copy()
@@ -268,20 +262,27 @@ class DualArmTracker:
                 pose = scratch.get_transform_frame_to_world(tool_site(arm), "site")
             task.set_target(pose)
             for _ in range(1 + (settle if i in wanted else 0)):
-                if stuck:
-                    break
                 try:
                     velocity = solve_ik(scratch, [task, hold, posture], dt, self.config.solver, self.config.damping,
                                         self.limits)
                 except mink.NoSolutionFound:
-                    stuck = True
-                    break
+                    return errors + [(float("inf"), float("inf"))] * (len(marks) - len(errors))
                 scratch.integrate_inplace(velocity, dt)
             if i in wanted:
                 error = task.compute_error(scratch)
-                errors.append((float("inf"), float("inf")) if stuck else
-                              (float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))))
+                errors.append((float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))))
         return errors
+
+    def _dry_run_tasks(self, arm: str, position_cost: float,
+                       orientation_cost: float) -> tuple[mink.Configuration, mink.FrameTask, mink.FrameTask]:
+        """A scratch copy of the commanded configuration, a frame task for ``arm``'s tool and one that
+        holds the other arm's tool where it is commanded (the dry runs' set-up)."""
+        scratch = mink.Configuration(self.model, self.configuration.q.copy())
+        task = mink.FrameTask(tool_site(arm), "site", position_cost=position_cost, orientation_cost=orientation_cost)
+        other = ARMS[1 - ARMS.index(arm)]
+        hold = mink.FrameTask(tool_site(other), "site", position_cost=position_cost, orientation_cost=orientation_cost)
+        hold.set_target_from_configuration(scratch)
+        return scratch, task, hold
 
     def reach_error(self, arm: str, targets: list[mink.SE3], iterations: int = 80, step: float = 0.05,
                     waypoints: int = 8, waypoint_iterations: int = 6) -> list[tuple[float, float]]:
@@ -296,12 +297,7 @@ class DualArmTracker:
         Returns (position m, rotation rad) errors at each target; the commanded configuration is
         left as it was.
         """
-        start = self.configuration.q.copy()
-        scratch = mink.Configuration(self.model, start)
-        task = mink.FrameTask(tool_site(arm), "site", position_cost=1.0, orientation_cost=1.0)
-        other = ARMS[1 - ARMS.index(arm)]
-        hold = mink.FrameTask(tool_site(other), "site", position_cost=1.0, orientation_cost=1.0)
-        hold.set_target_from_configuration(scratch)
+        scratch, task, hold = self._dry_run_tasks(arm, 1.0, 1.0)
         limits = self.limits[:2]
         previous = scratch.get_transform_frame_to_world(tool_site(arm), "site")
 

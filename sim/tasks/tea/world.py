@@ -530,10 +530,10 @@ class TeaWorld:
         path: list[mink.SE3 | None] = []
         marks = []
         for segment in segments:
-            steps = max(1, int(round((segment.end - segment.start) / horizon)))
             if segment.homing:
-                path += [None] * steps
+                path.append(None)  # a joint-space move ends at rest wherever it starts
             else:
+                steps = max(1, int(round((segment.end - segment.start) / horizon)))
                 motion = ScrewMotion(segment.pose_from, segment.pose_to)
                 path += [motion.smooth((k + 1) / steps) for k in range(steps)]
             marks.append(len(path) - 1)
