@@ -169,6 +169,25 @@ def test_a_held_body_leaves_the_fingers_alone_and_keeps_its_other_contacts():
     assert (model.geom_contype[knob_geoms] == free_bits).all()  # released: the fingers' bit is back
 
 
+def test_the_servos_get_each_ticks_interpolated_command_also_after_a_grasp_edits_the_interval():
+    """The rows an interval computes once are its ``commands_at`` of each tick's end, to the bit;
+    a grasp keeps the gripper's servo at its opening mid-interval, and the rows follow that edit."""
+    world = TeaWorld(np.random.default_rng(3), np.random.default_rng(3))
+    world.start_skill("turn_on_oven")
+    ticks, edited = 0, 0
+    while world.skill_running:
+        held = held_body(world.model, world.data, "right")
+        world.step()
+        if not world.skill_running:
+            break  # the finished skill holds its servos with a new interval
+        ticks += 1
+        edited += held is None and held_body(world.model, world.data, "right") is not None
+        wanted = world._interval.commands_at(world._share(world._tick))
+        assert np.array_equal(world.data.ctrl[world._actuators], wanted), world._tick
+    assert ticks > 1000 and edited == 1  # the knob was grasped once, mid-skill
+    assert world.skill_result().success
+
+
 def test_a_skill_that_fails_midway_stops_there_and_the_next_one_runs():
     world = TeaWorld()
     world.start_skill("add_teabag")

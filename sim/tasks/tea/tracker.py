@@ -70,7 +70,7 @@ class ScrewMotion:
 
     def smooth(self, phase: float) -> mink.SE3:
         """The pose ``phase`` (0..1) of the way along under the minimum-jerk law."""
-        return self.at(float(np.clip(minimum_jerk(phase), 0.0, 1.0)))
+        return self.at(min(1.0, max(0.0, float(minimum_jerk(phase)))))
 
 
 def solve_ik(configuration: mink.Configuration, tasks: list, dt: float, solver: str, damping: float,
@@ -149,6 +149,7 @@ class DualArmTracker:
         self.frame_tasks = {arm: mink.FrameTask(tool_site(arm), "site", position_cost=config.position_cost,
                                                 orientation_cost=config.orientation_cost) for arm in ARMS}
         self._arm_qpos = {arm: np.array([self._qpos_address[j] for j in arm_joints(arm)]) for arm in ARMS}
+        self._tool_site = {arm: self.model.site(tool_site(arm)).id for arm in ARMS}
         self.command_joints = tuple(joint for arm in ARMS for joint in arm_joints(arm))  # the servos' joints
         self.command_qpos = np.array([self._qpos_address[j] for j in self.command_joints])  # their place in q
         self._arm_dofs = {arm: np.array([int(self.model.jnt_dofadr[self.model.joint(j).id]) for j in arm_joints(arm)])
@@ -231,8 +232,8 @@ class DualArmTracker:
         tasks = [*self.frame_tasks.values(), self.posture]
         velocity = solve_ik(self.configuration, tasks, dt, self.config.solver, self.config.damping, self.limits)
         self.configuration.integrate_inplace(velocity, dt)
-        return {arm: float(np.linalg.norm(self.commanded_pose(arm).translation() - targets[arm].translation()))
-                for arm in ARMS}
+        tools = self.configuration.data.site_xpos  # commanded_pose(arm).translation(), without the SE3
+        return {arm: float(np.linalg.norm(tools[self._tool_site[arm]] - targets[arm].translation())) for arm in ARMS}
 
     def follow_error(self, arm: str, path: list[mink.SE3 | None], dt: float, marks: list[int],
                      settle: int = 10) -> list[tuple[float, float]]:

@@ -131,6 +131,7 @@ class _Interval:
     start_tick: int
     commands: tuple[np.ndarray, np.ndarray]  # the arm joints' then the grippers' commands, at start and end
     positions: tuple[np.ndarray, np.ndarray]  # tool target positions (arms, 3)
+    _rows: np.ndarray | None = field(default=None, repr=False)  # commands_at of each tick's end (see command_row)
 
     @staticmethod
     def hold(tick: int, commands: np.ndarray, positions: np.ndarray) -> "_Interval":
@@ -139,6 +140,23 @@ class _Interval:
     def commands_at(self, share: float) -> np.ndarray:
         start, end = self.commands
         return start + share * (end - start)
+
+    def command_row(self, tick: int, ticks_per_solve: int) -> np.ndarray:
+        """``commands_at`` the share of the interval ``tick`` is at (0..1), the same numbers, computed
+        once for the interval's ticks: ``commands_at(j / ticks_per_solve)`` for j = 1 .. ticks_per_solve,
+        the last row from there on. Call :meth:`changed` after editing ``commands`` in place."""
+        j = tick - self.start_tick
+        if j < 1:
+            return self.commands_at(max(0.0, j / ticks_per_solve))
+        if self._rows is None:
+            start, end = self.commands
+            shares = np.arange(1, ticks_per_solve + 1) / ticks_per_solve
+            self._rows = start + shares[:, None] * (end - start)
+        return self._rows[min(j, ticks_per_solve) - 1]
+
+    def changed(self) -> None:
+        """``commands`` were edited in place: forget the rows computed from them."""
+        self._rows = None
 
     def positions_at(self, share: float) -> np.ndarray:
         start, end = self.positions
@@ -202,7 +220,9 @@ class TeaWorld:
         # The actuators the interval commands: the arm joints' (the tracker's command_joints), the grippers'.
         self._actuators = np.array([self.model.actuator(name).id for name in
                                     (*self.tracker.command_joints, *(gripper_actuator(arm) for arm in ARMS))])
-        self._tool_sites = [self.model.site(tool_site(arm)).id for arm in ARMS]
+        self._tool_sites = np.array([self.model.site(tool_site(arm)).id for arm in ARMS])
+        # Views into ``data`` (they stay valid as long as it does), read or written every tick.
+        self._ctrl, self._site_xpos = self.data.ctrl, self.data.site_xpos
         self._home_tool = {arm: self._site_pose(tool_site(arm)) for arm in ARMS}
         self._targets = dict(self._home_tool)  # where the present IK interval takes each tool
         self._gripper = {arm: GRIPPER_OPEN for arm in ARMS}  # and each gripper
@@ -218,6 +238,7 @@ class TeaWorld:
         self.effects.reset(self.model, self.data)
         self._effects_time = self.t
         self._tool_trace = np.empty((self.TICKS_PER_SOLVE, len(ARMS), 3))  # tool positions after each tick
+        self._follow_shares: dict[tuple[int, int], np.ndarray] = {}  # _check_following's, by (first tick, count)
         self._traced = 0
         self._skill: _RunningSkill | None = None
         self._result: SkillResult | None = None
@@ -289,30 +310,34 @@ class TeaWorld:
     def step(self) -> None:
         """Advance one control tick: grasps, IK (at an interval's start), position commands, physics
         steps, effects and the following check (at an interval's end)."""
-        skill = self._skill
+        # Every tick runs this, 250 times a simulated second: it reads ``data`` through the views
+        # kept at construction and the servo commands from the interval's rows (the same numbers
+        # as ``commands_at(self._share(tick + 1))``, computed once an interval).
+        skill, tick, per_solve = self._skill, self._tick, self.TICKS_PER_SOLVE
         failure = None
         if skill is not None:
-            elapsed = self.t - skill.start_s
+            elapsed = self.data.time - skill.start_s
             failure = self._skill_events(skill, elapsed)
-            if failure is None and self._tick % self.TICKS_PER_SOLVE == 0:
+            if failure is None and tick % per_solve == 0:
                 failure = self._solve_interval(skill, elapsed)
-        self.data.ctrl[self._actuators] = self._interval.commands_at(self._share(self._tick + 1))  # for the tick's end
+        self._ctrl[self._actuators] = self._interval.command_row(tick + 1, per_solve)  # for the tick's end
         mujoco.mj_step(self.model, self.data, self.PHYSICS_STEPS_PER_TICK)
-        self._tick += 1
+        self._tick = tick = tick + 1
         if skill is not None:
-            self._tool_trace[self._traced] = self.data.site_xpos[self._tool_sites]
+            np.take(self._site_xpos, self._tool_sites, axis=0, out=self._tool_trace[self._traced])
             self._traced += 1
-        ending = skill is not None and (failure is not None or self.t - skill.start_s >= skill.duration)
-        if self._tick % self.TICKS_PER_SOLVE == 0 or ending:
-            self.effects.update(self.model, self.data, self.t - self._effects_time)
-            self._effects_time = self.t
+        now = self.data.time
+        ending = skill is not None and (failure is not None or now - skill.start_s >= skill.duration)
+        if tick % per_solve == 0 or ending:
+            self.effects.update(self.model, self.data, now - self._effects_time)
+            self._effects_time = now
             if skill is not None and failure is None:
                 failure = self._check_following(skill)
         if skill is None:
             return
         if failure is not None:
             self._finish(skill, False, failure)
-        elif self.t - skill.start_s >= skill.duration:
+        elif now - skill.start_s >= skill.duration:
             self._finish(skill, *self._judge(skill.label))
 
     def _judge(self, label: str) -> tuple[bool, str]:
@@ -563,6 +588,7 @@ class TeaWorld:
         command = len(self.tracker.command_joints) + ARMS.index(arm)
         for commands in self._interval.commands:
             commands[command] = max(commands[command], opening)
+        self._interval.changed()
 
     def _skill_targets(self, skill: _RunningSkill, elapsed: float) -> None:
         """Set each arm's tool target and gripper command of ``elapsed`` (an arm not started keeps its own)."""
@@ -579,9 +605,10 @@ class TeaWorld:
                 self.tracker.set_joint_target(arm, self.tracker.home_arm_q(arm) if done[-1].homing else None)
             else:
                 phase = (elapsed - current.start) / (current.end - current.start)
+                law = float(minimum_jerk(phase))  # the tool's, the joints' and the gripper's timing
                 if current.homing:
                     start = skill.homing_from.setdefault((arm, current.index), self.tracker.arm_q(arm))
-                    joints = start + float(minimum_jerk(phase)) * (self.tracker.home_arm_q(arm) - start)
+                    joints = start + law * (self.tracker.home_arm_q(arm) - start)
                     self.tracker.set_joint_target(arm, joints)
                     target = self.tracker.pose_at(arm, joints)
                 else:
@@ -589,8 +616,8 @@ class TeaWorld:
                     motion = skill.motions.get((arm, current.index))
                     if motion is None:
                         motion = skill.motions[arm, current.index] = ScrewMotion(current.pose_from, current.pose_to)
-                    target = motion.smooth(phase)
-                gripper = current.gripper_from + float(minimum_jerk(phase)) * (current.gripper_to - current.gripper_from)
+                    target = motion.at(min(1.0, max(0.0, law)))  # motion.smooth(phase), its law computed once
+                gripper = current.gripper_from + law * (current.gripper_to - current.gripper_from)
             if skill.tremor_amplitude > 0:
                 phases = skill.tremor_phase[a]
                 w = 2 * np.pi * skill.tremor_hz * elapsed
@@ -648,11 +675,15 @@ class TeaWorld:
         count, self._traced = self._traced, 0
         if count == 0:
             return None
-        ticks = np.arange(self._tick - count, self._tick)
-        shares = np.clip((ticks - self._interval.start_tick) / self.TICKS_PER_SOLVE, 0.0, 1.0)
+        first = self._tick - count - self._interval.start_tick
+        shares = self._follow_shares.get((first, count))
+        if shares is None:
+            ticks = np.arange(first, first + count)
+            shares = self._follow_shares[first, count] = np.clip(ticks / self.TICKS_PER_SOLVE, 0.0, 1.0)[:, None, None]
         start, end = self._interval.positions
-        targets = start + shares[:, None, None] * (end - start)
-        errors = np.linalg.norm(self._tool_trace[:count] - targets, axis=2)  # (ticks, arms)
+        targets = start + shares * (end - start)
+        gaps = self._tool_trace[:count] - targets
+        errors = np.sqrt(np.add.reduce(gaps * gaps, axis=2))  # np.linalg.norm(gaps, axis=2): (ticks, arms)
         moving = [a for a, arm in enumerate(ARMS) if skill.segments[arm]]
         skill.errors.extend(errors[:, moving].tolist())
         for a in moving:
