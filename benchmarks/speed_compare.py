@@ -109,7 +109,8 @@ def recording(checkout: Path, model: Path) -> tuple[int, int]:
         stats = subprocess.run([str(rerun), "rrd", "stats", str(rrd)], capture_output=True, text=True,
                                env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
     stats = re.sub(r"(?<=\d)[ \u00a0\u2009\u202f](?=\d{3})", "", stats)  # "2 812": a thousands separator
-    return int(number(r"effective:\s+(\d+) chunks", stats)), int(number(r"theoretical lower bound:\s+(\d+) chunks", stats))
+    return (int(number(r"effective:\s+(\d+) chunks", stats)),
+            int(number(r"theoretical lower bound:\s+(\d+) chunks", stats)))
 
 
 def spread(values: list[float], digits: int = 2, suffix: str = "") -> str:
