@@ -187,8 +187,8 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
             "fig4a_demos": {str(n): {kind: {str(f): grid_point(n, kind, f) for f in counts} for kind in rankings}
                             for n in grid_sizes},
             "fig4b": fig4b,
-            "fig5": {policy: dict(fig4b["temporal"]) if policy == "maxent" else figure("fig5", [policy], demo_counts)[policy]
-                     for policy in policies}}
+            "fig5": {policy: dict(fig4b["temporal"]) if policy == "maxent"
+                     else figure("fig5", [policy], demo_counts)[policy] for policy in policies}}
 
 
 def draw_experiments(out: Path, results: dict[str, Any]) -> list[str]:

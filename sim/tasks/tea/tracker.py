@@ -70,7 +70,11 @@ class ScrewMotion:
 
     def smooth(self, phase: float) -> mink.SE3:
         """The pose ``phase`` (0..1) of the way along under the minimum-jerk law."""
-        return self.at(min(1.0, max(0.0, float(minimum_jerk(phase)))))
+        return self.at_law(float(minimum_jerk(phase)))
+
+    def at_law(self, law: float) -> mink.SE3:
+        """The pose at ``law``, the timing law's value (clipped to 0..1 against rounding)."""
+        return self.at(min(1.0, max(0.0, law)))
 
 
 def solve_ik(configuration: mink.Configuration, tasks: list, dt: float, solver: str, damping: float,

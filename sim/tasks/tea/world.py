@@ -142,17 +142,15 @@ class _Interval:
         return start + share * (end - start)
 
     def command_row(self, tick: int, ticks_per_solve: int) -> np.ndarray:
-        """``commands_at`` the share of the interval ``tick`` is at (0..1), the same numbers, computed
-        once for the interval's ticks: ``commands_at(j / ticks_per_solve)`` for j = 1 .. ticks_per_solve,
-        the last row from there on. Call :meth:`changed` after editing ``commands`` in place."""
-        j = tick - self.start_tick
-        if j < 1:
-            return self.commands_at(max(0.0, j / ticks_per_solve))
+        """``commands_at`` the share of the interval ``tick`` is at, clipped to 0..1 as
+        :meth:`TeaWorld._share` does: the same numbers, ``commands_at(j / ticks_per_solve)`` for
+        j = 0 .. ticks_per_solve, computed once for the interval. Call :meth:`changed` after editing
+        ``commands`` in place."""
         if self._rows is None:
             start, end = self.commands
-            shares = np.arange(1, ticks_per_solve + 1) / ticks_per_solve
+            shares = np.arange(ticks_per_solve + 1) / ticks_per_solve
             self._rows = start + shares[:, None] * (end - start)
-        return self._rows[min(j, ticks_per_solve) - 1]
+        return self._rows[min(max(tick - self.start_tick, 0), ticks_per_solve)]
 
     def changed(self) -> None:
         """``commands`` were edited in place: forget the rows computed from them."""
@@ -616,7 +614,7 @@ class TeaWorld:
                     motion = skill.motions.get((arm, current.index))
                     if motion is None:
                         motion = skill.motions[arm, current.index] = ScrewMotion(current.pose_from, current.pose_to)
-                    target = motion.at(min(1.0, max(0.0, law)))  # motion.smooth(phase), its law computed once
+                    target = motion.at_law(law)  # motion.smooth(phase), its law computed once
                 gripper = current.gripper_from + law * (current.gripper_to - current.gripper_from)
             if skill.tremor_amplitude > 0:
                 phases = skill.tremor_phase[a]
