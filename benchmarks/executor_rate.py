@@ -24,8 +24,8 @@ from pathlib import Path
 import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 
 from execution.tasks import runtimes
-from formats.executors import Executor, LocalExecutor, RayExecutor
-from formats.executors.ray_executor import import_ray
+from parallel.executors import Executor, LocalExecutor, RayExecutor
+from parallel.executors.ray_executor import import_ray
 from sim.tasks import get_task, tasks
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from learning.dataset import load_dataset
 from learning.evaluate import make_observer, replay_session, select_episodes
-from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
+from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
 
 

@@ -24,9 +24,9 @@ the policy's state and its decisions.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -101,8 +101,9 @@ class RolloutRecorder(EpisodeHook):
         return self.recorder.close()
 
 
-def episode_tab(index: int, title: str, task: str) -> "rrb.Container":
-    """One episode's layout: the camera and the lanes on the left, the policy on the right."""
+def episode_tab(index: int, title: str, extra_views: Callable[[str], list[Any]]) -> "rrb.Container":
+    """One episode's layout: the camera and the lanes on the left (with the task's ``extra_views`` of
+    the episode's root), the policy on the right."""
     import rerun.blueprint as rrb
 
     root = f"/{episode_prefix(index)}"
@@ -111,9 +112,7 @@ def episode_tab(index: int, title: str, task: str) -> "rrb.Container":
         rrb.StateTimelineView(origin=root, contents=[f"{root}/timeline/**", f"{root}/perception/**"],
                               name="actions · observations (observed vs truth)"),
     ]
-    from execution.tasks import get_runtime
-
-    left[1:1] = get_runtime(task).extra_views(root)
+    left[1:1] = extra_views(root)
     right = [
         rrb.TimeSeriesView(origin=f"{root}/policy/candidates", name="posterior of each robot action"),
         rrb.TimeSeriesView(origin=f"{root}/policy", contents=[f"+ {root}/policy/**", f"- {root}/policy/candidates/**",
@@ -126,8 +125,9 @@ def episode_tab(index: int, title: str, task: str) -> "rrb.Container":
     return rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*right), name=title)
 
 
-def rollout_blueprint(task: str, tabs: list[tuple[int, str]]) -> "rrb.Blueprint":
-    """A tab per recorded episode, named by ``tabs`` (index, title)."""
+def rollout_blueprint(extra_views: Callable[[str], list[Any]], tabs: list[tuple[int, str]]) -> "rrb.Blueprint":
+    """A tab per recorded episode, named by ``tabs`` (index, title); ``extra_views`` is the task's
+    (:meth:`execution.tasks.base.TaskRuntime.extra_views`)."""
     import rerun.blueprint as rrb
 
-    return rrb.Blueprint(rrb.Tabs(*(episode_tab(index, title, task) for index, title in tabs)), collapse_panels=True)
+    return rrb.Blueprint(rrb.Tabs(*(episode_tab(index, title, extra_views) for index, title in tabs)), collapse_panels=True)

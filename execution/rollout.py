@@ -19,12 +19,12 @@
 Episode ``i`` draws all its randomness from ``SeedSequence([seed, 0xE7A1]).spawn(episodes)[i]``, a
 stream no dataset uses (datasets draw from ``SeedSequence(seed)``, identities from
 ``[seed, 0x57D1]``, demonstrators from ``[seed, 0x7EA]``): results depend neither on the executor
-(:mod:`formats.executors`: local processes or Ray) nor on its workers, and the greeting's
+(:mod:`parallel.executors`: local processes or Ray) nor on its workers, and the greeting's
 participants are never the training data's. So an episode depends on its index and the settings
 only, and a run completed over several tries (with any ``episodes``) gives what one run gives; a
 rerun with other settings starts afresh, as a finished run's results are replaced by a new run's.
 
-A run survives being killed as dataset generation does (:mod:`formats.locking`): it holds
+A run survives being killed as dataset generation does (:mod:`parallel.locking`): it holds
 ``OUT/.lock`` while it writes, so a second run into the same folder is refused; its workers die
 with it; the next run removes the temporaries a dead one left.
 """
@@ -45,11 +45,11 @@ from tqdm import tqdm
 
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
-from formats.executors import Executor, resolve_executor
-from formats.locking import output_lock, remove_temporaries
+from parallel.executors import Executor, resolve_executor
+from parallel.locking import output_lock, remove_temporaries
 from learning.perception.confusion import load_confusion
 from learning.policies.factory import make_policy
-from learning.policies.pretrained import Policy, VisualPolicy
+from learning.policies.pretrained import PretrainedPolicy
 from execution.observers import observer_names
 from execution.runtime import EpisodeHook, ObserverSpec, Session
 from execution.tasks import get_runtime
@@ -79,10 +79,10 @@ class VideoHook(EpisodeHook):
         self.writer.close()
 
 
-_POLICIES: dict[tuple[str, str], Policy] = {}
+_POLICIES: dict[tuple[str, str], PretrainedPolicy] = {}
 
 
-def _policy(model_dir: str, model_hash: str) -> Policy:
+def _policy(model_dir: str, model_hash: str) -> PretrainedPolicy:
     """One policy per model and process: its compiled tables serve every episode (the executor
     reports the ends of the robot's actions)."""
     key = (model_dir, model_hash)
@@ -215,17 +215,12 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         raise UserError(f"--time-limit must be a positive number of seconds, got {time_limit_s}")
     if not 0.0 <= grasp_slip <= 1.0:
         raise UserError(f"--grasp-slip must be in [0, 1], got {grasp_slip}")
-    import inspect
-
-    accepted = inspect.signature(runtime.run_episode).parameters
-    if time_limit_s is not None and "time_limit_s" not in accepted:
-        raise UserError(f"--time-limit: the {task} task sets its own time limit")
-    if grasp_slip > 0 and "grasp_slip" not in accepted:
-        raise UserError(f"--grasp-slip: the {task} task has no grasps to make slip")
+    if grasp_slip > 0 and "grasp_slip" not in runtime.rollout_faults:
+        raise UserError(f"grasp_slip: the {task} task has no grasps to make slip")
     policy = make_policy(model_dir, action_end="reported")
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
-    visual = isinstance(policy, VisualPolicy)
+    visual = policy.inputs == "frames"
     if visual and observer != "learned":
         raise UserError(f"the {policy.type} policy watches the camera through its own features: "
                         "roll out with --observer learned")
@@ -234,7 +229,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     if frame_drop > 0 and not render:
         raise UserError("--frame-drop loses camera frames: leave out --no-render")
     confusion = load_confusion(Path(confusion_path) if confusion_path is not None else None)
-    default_size = (policy.model.config.image_size,) * 2 if visual else runtime.rollout_size
+    default_size = policy.frame_size if visual else runtime.rollout_size
     width = default_size[0] if width is None else width
     height = default_size[1] if height is None else height
     if width < 1 or height < 1:
@@ -319,7 +314,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
 
             titles = [(e["episode_ix"], runtime.episode_title(e)) for e in per_episode]
             merge_parts([parts / f"{i:06d}.rrd" for i in range(episodes)], rerun_path, "temporal-lfd", recording_id,
-                        rollout_blueprint(task, titles))
+                        rollout_blueprint(runtime.extra_views, titles))
             shutil.rmtree(parts, ignore_errors=True)
         shutil.rmtree(out / ".episodes", ignore_errors=True)
     if report is not None:

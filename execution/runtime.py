@@ -31,7 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from learning.perception.window import PerceptionWindow
-from learning.policies.pretrained import (CameraFrames, Decision, ObservationWindow, Policy, PolicySnapshot,
+from learning.policies.pretrained import (CameraFrames, Decision, ObservationWindow, PolicySnapshot, PretrainedPolicy,
                                           VisualPolicy)
 from execution.observers import AnyObserver, GroundTruth, ObserverOptions, build_observer, observe
 from execution.observers.oracle import OracleObserver
@@ -223,7 +223,7 @@ def camera_frames(window: PerceptionWindow) -> CameraFrames:
     return CameraFrames(np.asarray(window.frame_times, dtype=np.float64), window.frames)
 
 
-def _loop_start(session: Session, policy: Policy, hooks: Sequence[EpisodeHook]):
+def _loop_start(session: Session, policy: PretrainedPolicy, hooks: Sequence[EpisodeHook]):
     """What both loops do first: reset the policy, attach the hooks; (yardstick, trace, snapshots)."""
     policy.reset()
     min_overlap_s = policy.windows.min_overlap_frames / session.fps
@@ -233,21 +233,21 @@ def _loop_start(session: Session, policy: Policy, hooks: Sequence[EpisodeHook]):
     return yardstick, LoopTrace(), any(hook.wants_policy_state for hook in hooks)
 
 
-def _start_action(session: Session, policy: Policy, trace: LoopTrace, action: str, t: float) -> None:
+def _start_action(session: Session, policy: PretrainedPolicy, trace: LoopTrace, action: str, t: float) -> None:
     """Record the policy's decision of ``action`` at ``t`` and start it in the simulator."""
     posterior = policy.decisions[-1].posterior
     trace.decisions.append({"t": round(t, 6), "action": action, "posterior": round(posterior, 6)})
     session.start_action(action)
 
 
-def run_closed_loop(session: Session, policy: Policy, observer: AnyObserver,
+def run_closed_loop(session: Session, policy: PretrainedPolicy, observer: AnyObserver,
                     hooks: Sequence[EpisodeHook] = (), frame_drop: FrameDrop | None = None) -> LoopTrace:
     """Drive ``session`` with ``policy`` until the session is done; the policy is reset first.
 
     Calls every hook's ``attach`` first and ``finish`` last. ``windows_misread`` counts the
     windows whose observed class differs from the oracle's (the yardstick of every observer); a
     visual policy has no observer, and its windows are not counted as misread."""
-    if isinstance(policy, VisualPolicy):
+    if policy.inputs == "frames":
         return _run_visual_loop(session, policy, hooks, frame_drop)
     observer.reset()
     yardstick, trace, snapshots = _loop_start(session, policy, hooks)
@@ -303,7 +303,7 @@ def _run_visual_loop(session: Session, policy: VisualPolicy, hooks: Sequence[Epi
     return trace
 
 
-def run_episode(session: Session, policy: Policy, observer: ObserverSpec, observer_rng: np.random.Generator,
+def run_episode(session: Session, policy: PretrainedPolicy, observer: ObserverSpec, observer_rng: np.random.Generator,
                 hooks: Sequence[EpisodeHook] = ()) -> tuple[LoopTrace, str]:
     """Run ``session`` to its end under ``policy`` with the named observer, then close it.
 
@@ -316,7 +316,7 @@ def run_episode(session: Session, policy: Policy, observer: ObserverSpec, observ
         # Drawn only when frames are lost, so that a run without losses draws what it always drew.
         drop = FrameDrop(observer.frame_drop, np.random.default_rng(observer_rng.integers(2 ** 63))) \
             if observer.frame_drop > 0 else None
-        built = None if isinstance(policy, VisualPolicy) else build_observer(observer.name, options)
+        built = None if policy.inputs == "frames" else build_observer(observer.name, options)
         trace = run_closed_loop(session, policy, built, hooks, drop)
         if drop is not None:
             trace.frames_filmed, trace.frames_lost = drop.filmed, drop.lost

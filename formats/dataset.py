@@ -4,17 +4,34 @@ Layout::
 
     DIR/dataset.json                   {"format": "tlfd-dataset", "version": 2, "task", "labels",
                                         "actors", "fps", "width", "height", "cameras", "render_preset",
-                                        "seed", "episodes", "group_by", "generator", ...task's own keys}
+                                        "seed", "episodes", ["successful",] "group_by", "generator",
+                                        ...task's own keys, ["failed_episodes"]}
     DIR/episodes/000000/segments.json  [{"label", "actor", "start_s", "end_s",
                                          "start_frame", "end_frame"}, ...]  (end exclusive, sorted by start)
     DIR/episodes/000000/meta.json      {"seed", "success", "duration_s", "frames", ...task's own keys}
     DIR/episodes/000000/video.mp4      the demonstration camera (H.264, yuv444p)
-    DIR/.lock                          held by the run writing the dataset (formats.locking)
+    DIR/.lock                          held by the run writing the dataset (parallel.locking)
 
 Everything a reader needs to know about a task is in ``dataset.json``: its ``labels``, which actor
 (``robot`` or ``human``) performs each, and ``group_by``, the ``meta.json`` key whose value groups
 episodes for a held-out split (``"participant"`` in the greeting: a held-out participant is never
 seen in training), or null when every episode is its own group. Version 1 had no ``group_by``.
+
+Failed demonstrations (``meta.success`` false) are part of a dataset, and every rule below holds
+for them as for the others. A failed episode's segments are what was performed up to the
+failure: each sub-task that started has its segment, the one that failed while it ran included
+(from its start to the moment it stopped, so possibly shorter than the sub-task); a sub-task that
+failed before it started (a precondition, a pose out of reach) has none, so a failed episode may
+have no segment at all, where a successful one has at least one. ``meta.failure``, where the task
+writes it, names the sub-task and why. Readers that learn leave failed episodes out before they
+read their segments (:func:`read_dataset` with ``leave_out_failed``).
+
+Two keys of ``dataset.json`` are written only where they say something, so that a dataset of
+successful demonstrations reads as it always has: ``failed_episodes``, the sorted indices of the
+failed episodes (absent: none failed, or a writer older than the key), written when the run ends;
+and ``successful``, the number of successful demonstrations asked for (``tlfd generate
+--successful N``): the run then made the first ``episodes`` episodes of its seed, as many as it
+took for N of them to succeed, and at most :data:`ATTEMPTS_PER_SUCCESSFUL` times N.
 """
 
 from __future__ import annotations
@@ -33,6 +50,7 @@ FORMAT = "tlfd-dataset"
 VERSION = 2
 GENERATOR = "temporal-lfd 0.1.0"
 ACTORS = ("robot", "human")
+ATTEMPTS_PER_SUCCESSFUL = 10  # a run asked for N successful demonstrations makes at most 10 N episodes
 
 
 @dataclass(frozen=True)
@@ -78,13 +96,15 @@ class DatasetHeader:
     may_repeat: tuple[str, ...] = ()  # labels that may occur more than once in an episode
     may_overlap: tuple[tuple[str, str], ...] = ()  # pairs of labels whose segments may overlap
     extra: dict[str, Any] = field(default_factory=dict)
+    successful: int | None = None  # the successful demonstrations asked for; ``episodes`` then grows to them
 
     def to_json(self) -> dict[str, Any]:
         return {
             "format": FORMAT, "version": VERSION, "task": self.task, "labels": list(self.labels),
             "actors": self.actors, "fps": self.fps, "width": self.width, "height": self.height,
             "cameras": list(self.cameras), "render_preset": self.render_preset, "seed": self.seed,
-            "episodes": self.episodes, "group_by": self.group_by, "may_repeat": list(self.may_repeat),
+            "episodes": self.episodes, **({"successful": self.successful} if self.successful is not None else {}),
+            "group_by": self.group_by, "may_repeat": list(self.may_repeat),
             "may_overlap": [list(pair) for pair in self.may_overlap], "generator": GENERATOR, **self.extra,
         }
 
@@ -117,6 +137,7 @@ class Dataset:
     group_by: str | None
     episodes: tuple[Episode, ...]
     header: dict[str, Any]
+    left_out: tuple[int, ...] = ()  # the failed episodes a reader left out unread (``leave_out_failed``)
 
 
 def episode_dir(root: Path, index: int) -> Path:
@@ -225,6 +246,17 @@ def check_header(header: Any, path: Path, problems: Problems) -> bool:
     pairs = values["may_overlap"]
     if not all(isinstance(p, list) and len(p) == 2 and all(x in labels for x in p) and p[0] != p[1] for p in pairs):
         problems.add(f"{path}: field 'may_overlap' must list pairs of two different labels, got {pairs}")
+    successful = header.get("successful")
+    if "successful" in header and not (isinstance(successful, int) and not isinstance(successful, bool)
+                                       and successful >= 1):
+        problems.add(f"{path}: field 'successful' must be an integer >= 1 (the successful demonstrations "
+                     f"asked for), got {successful!r}")
+    failed = header.get("failed_episodes")
+    if "failed_episodes" in header and not (
+            isinstance(failed, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in failed)
+            and failed == sorted(set(failed)) and all(0 <= i < values["episodes"] for i in failed)):
+        problems.add(f"{path}: field 'failed_episodes' must be the sorted indices of failed episodes, each "
+                     f"in [0, {values['episodes']}), got {failed!r}")
     return usable
 
 
@@ -245,8 +277,9 @@ def check_segments(records: Any, header: dict[str, Any], meta: dict[str, Any] | 
     if not isinstance(records, list):
         problems.add(f"{path}: expected a JSON list of segments")
         return ()
-    if not records:
-        problems.add(f"{path}: no segments (an episode shows at least one labelled event)")
+    if not records and (meta is None or meta.get("success", True) is not False):
+        problems.add(f"{path}: no segments (a successful episode shows at least one labelled event; "
+                     "only a failed one may have none)")
     labels, actors, fps = header["labels"], header["actors"], float(header["fps"])
     duration = meta.get("duration_s") if meta else None
     frames = meta.get("frames") if meta else None
@@ -341,12 +374,16 @@ def check_meta(meta: Any, header: dict[str, Any], path: Path, problems: Problems
     return meta
 
 
-def inspect_dataset(path: str | Path, task: str | None = None, media: str = "headers") -> tuple[Dataset | None, list[str]]:
+def inspect_dataset(path: str | Path, task: str | None = None, media: str = "headers",
+                    leave_out_failed: bool = False) -> tuple[Dataset | None, list[str]]:
     """Check a whole dataset and return it (None when it cannot be read) with every problem found.
 
     ``media`` says how far the media files are checked against ``meta.json``: ``"none"``,
     ``"headers"`` (each video's container and frame count, the audio's rate and length, the depth
     array's shape: milliseconds an episode) or ``"decode"`` (every video frame decoded).
+    ``leave_out_failed``: a failed episode's ``meta.json`` is checked, but its segments and media
+    are neither read nor checked, and the episode is not among the dataset's episodes; its index
+    is in ``left_out`` (the readers that learn: a failed demonstration shows no task to learn).
     """
     root = Path(path)
     problems = Problems()
@@ -372,13 +409,24 @@ def inspect_dataset(path: str | Path, task: str | None = None, media: str = "hea
                      f"but {episode_root} holds {len(folders)} episode folders")
     if not folders:
         problems.add(f"{root}: the dataset has no episodes")
-    episodes = []
+    episodes, left_out, failed, succeeded = [], [], [], 0
     for folder in folders:
         if not folder.name.isdigit():
             problems.add(f"{folder}: episode folders must be named by their index (000000, 000001, ...)")
             continue
         try:
             meta = check_meta(read_json(folder / "meta.json"), header, folder / "meta.json", problems)
+        except DatasetError as error:
+            problems.add(str(error))
+            continue
+        if meta is not None and meta.get("success", True) is False:
+            failed.append(int(folder.name))
+            if leave_out_failed:
+                left_out.append(int(folder.name))
+                continue
+        elif meta is not None:
+            succeeded += 1
+        try:
             records = read_json(folder / "segments.json")
         except DatasetError as error:
             problems.add(str(error))
@@ -393,15 +441,36 @@ def inspect_dataset(path: str | Path, task: str | None = None, media: str = "hea
         group_by = header["group_by"]
         group = meta.get(group_by) if group_by else None
         episodes.append(Episode(int(folder.name), folder, segments, meta, group if isinstance(group, str) else None))
+    _check_outcome(header, header_path, failed, succeeded, problems)
     dataset = Dataset(root, header["task"], tuple(header["labels"]), dict(header["actors"]), float(header["fps"]),
-                      header["group_by"], tuple(episodes), header)
+                      header["group_by"], tuple(episodes), header, tuple(left_out))
     return dataset, problems.found
 
 
-def read_dataset(path: str | Path, task: str | None = None, media: str = "headers") -> Dataset:
+def _check_outcome(header: dict[str, Any], path: Path, failed: list[int], succeeded: int, problems: Problems) -> None:
+    """``dataset.json``'s record of the run's outcome against the episodes' ``meta.json``."""
+    listed = header.get("failed_episodes")
+    if isinstance(listed, list) and listed != failed:
+        problems.add(f"{path}: field 'failed_episodes' says {listed}, but the episodes' meta.json say "
+                     f"{failed or 'none'} failed")
+    asked = header.get("successful")
+    if not isinstance(asked, int) or isinstance(asked, bool):
+        return
+    limit = ATTEMPTS_PER_SUCCESSFUL * asked
+    said = f"{path}: field 'successful' asks for {asked} successful demonstrations, but {succeeded} of the " \
+           f"{header['episodes']} episodes succeeded"
+    if succeeded > asked:
+        problems.add(f"{said} (a run stops when {asked} have)")
+    elif succeeded < asked and header["episodes"] < limit:
+        problems.add(f"{said} (fewer only when the run gave up after {limit}; rerun generate with the same "
+                     "options to complete it)")
+
+
+def read_dataset(path: str | Path, task: str | None = None, media: str = "headers",
+                 leave_out_failed: bool = False) -> Dataset:
     """Read and validate a dataset (:func:`inspect_dataset`); ``task``, when given, must be the
     dataset's task. A DatasetError names the first problem and how many more there are."""
-    dataset, found = inspect_dataset(path, task, media)
+    dataset, found = inspect_dataset(path, task, media, leave_out_failed)
     problems = Problems()
     problems.found = found
     problems.raise_first(Path(path))

@@ -19,8 +19,11 @@ __all__ = ["Dataset", "Episode", "Segment", "load_dataset", "event_name", "event
 
 
 def load_dataset(path: str | Path, task: str | None = None) -> Dataset:
-    """Read and validate a dataset (:func:`formats.dataset.read_dataset`)."""
-    return read_dataset(path, task)
+    """Read and validate a dataset's successful demonstrations (:func:`formats.dataset.read_dataset`).
+
+    Failed demonstrations are left out before their segments are read (a failed one stops where
+    it failed: it shows no task to learn); their indices are in ``left_out``, for the reports."""
+    return read_dataset(path, task, leave_out_failed=True)
 
 
 def event_name(label: str, occurrence: int) -> str:

@@ -39,7 +39,8 @@ from formats.atomic import write_json_atomic
 from formats.errors import UserError
 from learning.dataset import Episode, load_dataset, split_key
 from learning.perception.confusion import confuser, load_confusion
-from learning.perception.labels import OBSERVATION_CLASSES, window_class
+from learning.observations import OBSERVATION_CLASSES
+from learning.perception.labels import window_class
 from learning.policies.factory import make_policy
 from learning.policies.pretrained import ObservationWindow, Policy
 
@@ -283,6 +284,7 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     metrics = {
         "task": policy.task, "model": str(model_dir), "data": str(data_dir), "observations": observations,
         "seed": seed, "split": split, "inference": inference, "criterion": criterion,
+        "failed_episodes_left_out": len(dataset.left_out),
         "precedence": {k: sorted(v) for k, v in precedence.items()} if precedence is not None else None,
         "confusion": confusion if observations == "noisy" else None,
         **summarise(results),
@@ -302,5 +304,7 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     write_json_atomic(out / "metrics.json", metrics)
     if report is not None:
         report(format_table(metrics))
+        if dataset.left_out:
+            report(f"{len(dataset.left_out)} failed demonstration(s) left out")
         report(f"metrics: {out / 'metrics.json'}")
     return metrics

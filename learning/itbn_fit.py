@@ -20,9 +20,9 @@ from pgmpy.factors.discrete import TabularCPD
 from pgmpy.models import DiscreteBayesianNetwork
 from pgmpy.structure_score import BIC
 
-from learning.itbn import (ACTOR_CLASS, EVENT_STATES, NONE, SCORE_DECIMALS, YES, Table, TemporalStatistics,
-                           observation_node, relation_node)
-from learning.policies.configuration_itbn import OBSERVATION_CLASSES, ItbnConfig
+from learning.itbn_tables import (EVENT_STATES, NONE, SCORE_DECIMALS, YES, ItbnSettings, Table,
+                                  TemporalStatistics, observation_node, relation_node)
+from learning.observations import ACTOR_CLASS, OBSERVATION_CLASSES
 
 
 class ItbnBic(BIC):
@@ -128,7 +128,7 @@ def _with_relation_definition(cpd: TabularCPD) -> TabularCPD:
 
 
 def fit_network(table: pd.DataFrame, state_names: dict[str, Sequence[str]], stats: TemporalStatistics,
-                edges: Sequence[tuple[str, str]], config: ItbnConfig) -> DiscreteBayesianNetwork:
+                edges: Sequence[tuple[str, str]], config: ItbnSettings) -> DiscreteBayesianNetwork:
     """The ITBN with its parameters: events and relation nodes from data, observation nodes from the
     perception model."""
     from pgmpy.parameter_estimator import DiscreteBayesianEstimator, DiscreteMLE

@@ -25,9 +25,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from learning.policies.configuration_itbn import OBSERVATION_CLASSES
 from learning.intervals import INVERSE, STARTS_NO_LATER
-from learning.itbn import EVENT_STATES, NONE, YES, Itbn, observation_node, relation_node
+from learning.itbn import Itbn
+from learning.itbn_tables import EVENT_STATES, NONE, YES, observation_node, relation_node
+from learning.observations import OBSERVATION_CLASSES
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ installed, and ``structure.txt``. No pickle.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 from collections.abc import Callable
@@ -32,7 +33,7 @@ def training_data(dataset, test_fraction: float, split_seed: int, data_dir: Path
     held_out = set(test_groups)
     chosen = [e for e in dataset.episodes if split_key(e) not in held_out]
     train = [e for e in chosen if e.success]
-    failed = len(chosen) - len(train)
+    failed = len(chosen) - len(train) + len(dataset.left_out)
     if len(train) < 2:
         raise DatasetError(f"{data_dir}: {len(train)} training episode(s) after holding out "
                            f"{', '.join(test_groups)}" + (f" and leaving out {failed} failed" if failed else "")
@@ -73,11 +74,9 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     """
     if perception not in PERCEPTIONS:
         raise UserError(f"--perception must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
-    from learning.policies.factory import FEATURE_POLICIES
-
-    if policy in FEATURE_POLICIES and not features:
-        raise UserError(f"--policy {policy} chooses the tea's sub-tasks from its video features: add --features")
     cls = policy_class(policy)
+    if cls.needs_features and not features:
+        raise UserError(f"the {policy} policy chooses from the video features: train them with it (features=True)")
     config = config if config is not None else cls.default_config()
     dataset = load_dataset(data_dir, task)
     out = Path(out_dir)
@@ -101,8 +100,7 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
         if perception == "srl":
             config = _train_srl(data, staging, config, perception_config, shown)
         if features:
-            _train_features(dataset, data, staging, features_config, shown,
-                            top=getattr(config, "top_features", 30), ranking=getattr(config, "ranking", "temporal"))
+            data = dataclasses.replace(data, features=_train_features(dataset, data, staging, features_config, shown))
         cls.train(data, staging, config, shown)
         _replace_folder(staging, target)
     finally:
@@ -114,8 +112,6 @@ def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config:
                report: Callable[[str], None] | None) -> Any:
     """Train the SRL into ``folder/perception``; returns ``config`` with the observation probabilities
     measured on the validation participants."""
-    import dataclasses
-
     from learning.perception.configuration_srl import SrlConfig
     from learning.perception.modeling_srl import train_perception
 
@@ -136,21 +132,17 @@ def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config:
 
 
 def _train_features(dataset, data: TrainingData, folder: Path, config: Any,
-                    report: Callable[[str], None] | None, top: int = 30, ranking: str = "temporal") -> None:
-    """Train the tea's feature module into ``folder/features`` on every successful demonstration of
-    the dataset, less its own held-out demonstrators."""
+                    report: Callable[[str], None] | None) -> Any:
+    """Train the video feature model into ``folder/features`` on every successful demonstration of
+    the dataset, less its own held-out demonstrators; returns it, for the policy to fit itself on."""
     from learning.perception.modeling_itr import train_features
 
-    if dataset.task != "tea":
-        raise UserError(f"--features learns the tea's video features; the dataset is a {dataset.task} dataset")
     target = folder / "features"
     target.mkdir()
-    from learning.tea_decisions import fit_and_save_policies
-
     model = train_features(dataset.episodes, dataset.labels, config, report, pictures=target)
     model.save(target)
-    fit_and_save_policies(model, dataset.episodes, target, top=top, ranking=ranking, report=report)
     data.info["features"] = {"kind": "itr", "split": model.record["split"]}
+    return model
 
 
 def _check_replaceable(out: Path) -> None:

@@ -20,7 +20,7 @@ import mujoco
 
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
-from formats.executors import Executor
+from parallel.executors import Executor
 from learning.perception.window import PerceptionWindow
 from learning.policies.pretrained import Policy
 from execution.observers import GroundTruth, TruthEvent

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from formats.executors import EXECUTORS, Executor, make_executor
+from parallel.executors import EXECUTORS, Executor, make_executor
 
 
 def _integer(text: str, minimum: int) -> int:

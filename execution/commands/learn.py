@@ -111,6 +111,8 @@ def run_train(args: argparse.Namespace) -> int:
         from learning.perception.configuration_itr import ItrConfig
 
         features_config = ItrConfig.load(args.features_config)
+    if policy_class(args.policy).needs_features and not args.features:
+        raise UserError(f"--policy {args.policy} chooses from the video features: add --features")
     train_model(args.task, args.data, args.out, config, report=print, policy=args.policy,
                 perception=args.perception, features=args.features, features_config=features_config)
     return 0
@@ -127,8 +129,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
         raise UserError("--executor, --workers and --address run the folds of --loo or the cells of --experiments")
     if args.frame_loss is not None or args.experiments:
         return _evaluate_features(args)
+    if args.loo and model_type(args.model) != "drqn":
+        raise UserError(f"{args.model}: --loo evaluates a DRQN (a model trained with --policy drqn), "
+                        f"not a {model_type(args.model)} model")
     if args.loo or model_type(args.model) == "drqn":
-        from learning.drqn_loo import held_out_decisions, leave_one_participant_out
+        from learning.policies.drqn.loo import held_out_decisions, leave_one_participant_out
 
         if args.loo:
             leave_one_participant_out(args.model, args.data, args.folds, args.out, report=print,
@@ -144,39 +149,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def _evaluate_features(args: argparse.Namespace) -> int:
-    """``evaluate tea --frame-loss F`` and ``--experiments``: the feature-constrained policies, offline."""
-    from formats.atomic import write_json_atomic
+    """``evaluate TASK --frame-loss F`` and ``--experiments``: the feature policies, offline."""
     from formats.errors import UserError
-    from learning.dataset import load_dataset
-    from learning.perception.modeling_itr import FeatureModel
-    from learning.tea_decisions import evaluate_policies
-    from learning.tea_experiments import run_experiments
+    from learning.policies.feature_evaluation import evaluate_features
 
-    if args.task != "tea":
-        raise UserError("--frame-loss and --experiments evaluate the tea's feature-constrained policies")
     if args.frame_loss is not None and not 0 <= args.frame_loss < 1:
         raise UserError(f"--frame-loss must be in [0, 1), got {args.frame_loss}")
     if not (args.model / "features" / "features.json").is_file():
-        raise UserError(f"{args.model}: no features (train it with `tlfd train tea --features`)")
-    dataset = load_dataset(args.data, "tea")
-    if args.experiments:
-        out = args.out or args.model / "eval-experiments"
-        model = FeatureModel.load(args.model / "features")
-        run_experiments(model, {e.index: e for e in dataset.episodes if e.success}, out, report=print,
-                        executor=executor_from(args))
-        print(f"experiments: {out / 'experiments.json'}")
-    if args.frame_loss is not None:
-        metrics = evaluate_policies(args.model, [e for e in dataset.episodes if e.success], args.frame_loss)
-        out = args.out or args.model / "eval-features"
-        out.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out / "metrics.json", metrics)
-        acc = metrics["accuracy"]
-        print(f"tea: {metrics['decisions']} decisions of {len(metrics['test_episodes'])} held-out demonstrations "
-              f"({', '.join(metrics['test_demonstrators'])}), {args.frame_loss:.0%} of each segment's frames lost: "
-              f"max-entropy {100 * acc['maxent']:.1f}%, BC {100 * acc['bc']:.1f}% (chance {100 * metrics['chance']:.1f}%); "
-              f"choices the demonstrated order allows: max-entropy {100 * metrics['allowed']['maxent']:.1f}%, "
-              f"BC {100 * metrics['allowed']['bc']:.1f}%")
-        if "gti" in acc:
-            print(f"GTI-like baseline: {100 * acc['gti']:.1f}% (allowed {100 * metrics['allowed']['gti']:.1f}%)")
-        print(f"metrics: {out / 'metrics.json'}")
+        raise UserError(f"{args.model}: no video features (train it with `tlfd train {args.task} --features`)")
+    evaluate_features(args.model, args.data, args.task, frame_loss=args.frame_loss, experiments=args.experiments,
+                      out_dir=args.out, executor=executor_from(args) if args.experiments else None, report=print)
     return 0

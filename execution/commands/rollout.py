@@ -29,7 +29,8 @@ def positive_float(text: str) -> float:
     return value
 
 
-def _common(parser: argparse.ArgumentParser, width: int, height: int, observers: tuple[str, ...]) -> None:
+def _common(parser: argparse.ArgumentParser, runtime, observers: tuple[str, ...]) -> None:
+    width, height = runtime.rollout_size
     parser.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
     parser.add_argument("--episodes", type=positive_int, required=True, help="number of rollouts")
     parser.add_argument("--out", type=output_dir, required=True, help="folder for eval_info.json (and videos); a rerun into the same folder "
@@ -55,11 +56,10 @@ def _common(parser: argparse.ArgumentParser, width: int, height: int, observers:
                         help="lose each camera frame with probability P before perception sees it (a run-time fault; "
                              "default 0)")
     parser.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
-                        help="end an episode that has not finished after S simulated seconds (default: the task's, "
-                             "tea 300, greeting 45)")
-    parser.add_argument("--grasp-slip", type=probability, default=0.0, metavar="P",
-                        help="tea: make each grasp fail with probability P when the fingers close (an injected "
-                             "fault, to measure how often a seeing policy recovers; default 0)")
+                        help="end an episode that has not finished after S simulated seconds (default "
+                             f"{runtime.default_time_limit_s:g})")
+    for fault, text in runtime.rollout_faults.items():
+        parser.add_argument(f"--{fault.replace('_', '-')}", type=probability, default=0.0, metavar="P", help=text)
     parser.add_argument("--preset", choices=("fast", "full"), default="fast", help="rendering look (default fast)")
     parser.add_argument("--no-render", dest="render", action="store_false",
                         help="do not film the camera: faster; the oracle and noisy observers read the "
@@ -78,17 +78,18 @@ def register(subparsers) -> None:
     task_parsers.required = True
     for name, runtime in runtimes().items():
         sub = task_parsers.add_parser(name, help=runtime.rollout_help, description=runtime.rollout_description)
-        _common(sub, *runtime.rollout_size, observers=observer_names())
+        _common(sub, runtime, observers=observer_names())
         sub.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from execution.rollout import rollout
+    from execution.tasks import get_runtime
 
+    faults = {fault: getattr(args, fault) for fault in get_runtime(args.task).rollout_faults}
     rollout(args.task, args.model, args.episodes, args.out, seed=args.seed, executor=executor_from(args),
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
             width=args.width, height=args.height, preset=args.preset, render=args.render,
             observer_model=args.observer_model, frame_drop=args.frame_drop, time_limit_s=args.time_limit,
-            grasp_slip=args.grasp_slip,
-            report=print)
+            report=print, **faults)
     return 0

@@ -10,7 +10,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "validate", help="check a dataset or a model folder; list every problem",
         description="Check a dataset (labels against the task's rules, times against durations and frame "
-                    "counts, media files against meta.json) or a model folder (its schema, waits and network). "
+                    "counts, media files against meta.json, failed demonstrations by the same rules as the "
+                    "others) or a model folder (its schema, waits and network). "
                     "Exit 0 and a one-line summary when valid; otherwise every problem, one a line, and exit 1.")
     parser.add_argument("path", type=Path, metavar="DIR", help="a dataset folder (dataset.json) or a model folder")
     parser.add_argument("--decode", action="store_true",

@@ -104,10 +104,10 @@ def _config_classes() -> dict[tuple[str, str], Any]:
     """The configuration dataclass behind each nested config field (its fields override the defaults)."""
     from learning.perception.configuration_itr import ItrConfig
     from learning.perception.configuration_srl import SrlConfig
-    from learning.policies.configuration_drqn import DrqnConfig
-    from learning.policies.configuration_gti import GtiConfig
-    from learning.policies.configuration_itbn import ItbnConfig
-    from learning.policies.configuration_maxent import FeaturePolicyConfig
+    from learning.policies.drqn.configuration_drqn import DrqnConfig
+    from learning.policies.gti.configuration_gti import GtiConfig
+    from learning.policies.itbn.configuration_itbn import ItbnConfig
+    from learning.policies.maxent.configuration_maxent import FeaturePolicyConfig
 
     return {("greeting_model", "itbn"): ItbnConfig, ("greeting_model", "srl"): SrlConfig,
             ("greeting_itbn", "itbn"): ItbnConfig, ("tea_itbn", "itbn"): ItbnConfig,
@@ -337,7 +337,7 @@ def _training(model: Path) -> dict[str, Any]:
 
 def _greeting_model(context: StageContext) -> dict[str, Any]:
     from learning.perception.configuration_srl import SrlConfig
-    from learning.policies.configuration_itbn import ItbnConfig
+    from learning.policies.itbn.configuration_itbn import ItbnConfig
     from learning.train import train_model
 
     c = context.config
@@ -359,7 +359,7 @@ def _greeting_reactive(context: StageContext) -> dict[str, Any]:
 def _itbn(context: StageContext) -> dict[str, Any]:
     from learning.train import train_model
 
-    from learning.policies.configuration_itbn import ItbnConfig
+    from learning.policies.itbn.configuration_itbn import ItbnConfig
 
     task = context.config["task"]
     model = train_model(task, _data(context, f"{task}_data"), context.folder / "model",
@@ -391,7 +391,7 @@ def _greeting_rollout(context: StageContext) -> dict[str, Any]:
 
 
 def _drqn_model(context: StageContext) -> dict[str, Any]:
-    from learning.policies.configuration_drqn import DrqnConfig
+    from learning.policies.drqn.configuration_drqn import DrqnConfig
     from learning.train import train_model
 
     model = train_model("greeting", _data(context, "drqn_data"), context.folder / "model",
@@ -401,7 +401,7 @@ def _drqn_model(context: StageContext) -> dict[str, Any]:
 
 
 def _drqn_loo(context: StageContext) -> dict[str, Any]:
-    from learning.drqn_loo import leave_one_participant_out
+    from learning.policies.drqn.loo import leave_one_participant_out
 
     leave_one_participant_out(_model(context, "drqn_model"), _data(context, "drqn_data"),
                               context.config["folds"] or None, context.folder, report=context.report,
@@ -435,7 +435,7 @@ def _tea_episodes(data: Path) -> list[Any]:
 
 def _tea_experiments(context: StageContext) -> dict[str, Any]:
     from learning.perception.modeling_itr import FeatureModel
-    from learning.tea_experiments import run_experiments
+    from learning.policies.feature_experiments import run_experiments
 
     model = FeatureModel.load(_model(context, context.config["model"]) / "features")
     episodes = {e.index: e for e in _tea_episodes(_data(context, context.config["data"]))}
@@ -446,8 +446,8 @@ def _tea_experiments(context: StageContext) -> dict[str, Any]:
 
 def _tea_gti(context: StageContext) -> dict[str, Any]:
     from learning.perception.configuration_itr import ItrConfig
-    from learning.policies.configuration_gti import GtiConfig
-    from learning.tea_decisions import evaluate_policies
+    from learning.policies.gti.configuration_gti import GtiConfig
+    from learning.policies.feature_evaluation import evaluate_policies
     from learning.train import train_model
 
     c = context.config
@@ -513,7 +513,7 @@ def _speed_generation(context: StageContext) -> dict[str, Any]:
 def _speed_latency(context: StageContext) -> dict[str, Any]:
     from learning.dataset import load_dataset
     from learning.evaluate import select_episodes
-    from learning.policies.modeling_itbn import ItbnReasoningModel
+    from learning.policies.itbn.modeling_itbn import ItbnReasoningModel
 
     latency = benchmark("itbn_latency")
     data = _data(context, "greeting_data")

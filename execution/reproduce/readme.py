@@ -1,18 +1,20 @@
-"""The README's results table, written from a ``tlfd reproduce`` run's ``results.json``.
+"""The results page's table (docs/results.md), written from a ``tlfd reproduce`` run's ``results.json``.
 
-    python -m execution.reproduce.readme RESULTS_JSON [--readme README.md]
-    python -m execution.reproduce.readme --check README.md
+    python -m execution.reproduce.readme RESULTS_JSON [--out docs/results.md]
+    python -m execution.reproduce.readme --check docs/results.md
 
-The table goes between the two markers below in the README (the rest of the file is kept), and
-names the ``results.json`` it came from; every cell is a string that ``results.json`` holds
-(``figure``, ``published_text``, ``ours_text``, ``difference_text``), so :func:`check_table` can
-verify that every number in the table appears in that file. A ``results.json`` whose code version
-is not the checkout's is refused: its numbers predate a change that could move them.
+``--readme FILE`` is another name for ``--out FILE``. The table goes between the two markers below
+in the page (the rest of the file is kept), and names the ``results.json`` it came from, relative to
+the page's folder; every cell is a string that ``results.json`` holds (``figure``,
+``published_text``, ``ours_text``, ``difference_text``), so :func:`check_table` can verify that
+every number in the table appears in that file. A ``results.json`` whose code version is not the
+checkout's is refused: its numbers predate a change that could move them.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 from pathlib import Path
@@ -26,6 +28,7 @@ BEGIN = "<!-- tlfd-reproduce-results: begin -->"
 END = "<!-- tlfd-reproduce-results: end -->"
 SOURCE = re.compile(r"^From `([^`]+)`")
 NUMBER = re.compile(r"[-+]?\d+(?:[.,]\d+)*")
+RESULTS_PAGE = Path("docs/results.md")
 
 
 def read_results(path: Path) -> dict[str, Any]:
@@ -48,37 +51,38 @@ def results_table(results: dict[str, Any], source: str) -> str:
     return "\n".join(lines)
 
 
-def write_readme_table(results_path: Path, readme: Path) -> Path:
-    """Replace what lies between the README's markers by the table of ``results_path``."""
+def write_results_table(results_path: Path, page: Path = RESULTS_PAGE) -> Path:
+    """Replace what lies between the page's markers by the table of ``results_path``."""
     from execution.reproduce.stages import code_version
 
     results = read_results(results_path)
     if results.get("code_version") != code_version():
         raise UserError(f"{results_path}: made by another code version than this checkout's; its numbers may "
                         "predate a change that moves them (run tlfd reproduce again)")
-    text = readme.read_text()
+    text = page.read_text()
     if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
-        raise UserError(f"{readme}: expected one {BEGIN} line before one {END} line")
+        raise UserError(f"{page}: expected one {BEGIN} line before one {END} line")
     head, rest = text.split(BEGIN)
     _, tail = rest.split(END)
-    return write_text_atomic(readme, f"{head}{BEGIN}\n{results_table(results, str(results_path))}\n{END}{tail}")
+    source = Path(os.path.relpath(results_path.resolve(), page.resolve().parent)).as_posix()
+    return write_text_atomic(page, f"{head}{BEGIN}\n{results_table(results, source)}\n{END}{tail}")
 
 
-def check_table(readme: Path) -> list[str]:
-    """Every number of each row of the README's table that its ``results.json`` does not hold for
+def check_table(page: Path) -> list[str]:
+    """Every number of each row of the page's table that its ``results.json`` does not hold for
     that figure, one problem a line (none: the table is the file's)."""
-    text = readme.read_text()
+    text = page.read_text()
     if BEGIN not in text or END not in text:
-        return [f"{readme}: no {BEGIN} ... {END} block"]
+        return [f"{page}: no {BEGIN} ... {END} block"]
     block = text.split(BEGIN, 1)[1].split(END, 1)[0].strip().splitlines()
     if not block:
         return []
     source = SOURCE.match(block[0])
     if source is None:
-        return [f"{readme}: the table does not name its results.json"]
+        return [f"{page}: the table does not name its results.json"]
     path = Path(source.group(1))
     if not path.is_absolute():
-        path = readme.parent / path
+        path = page.parent / path
     results = read_results(path)
     figures = {f["id"]: f for f in results["figures"]}
     problems = []
@@ -99,8 +103,9 @@ def check_table(readme: Path) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m execution.reproduce.readme", description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path, nargs="?", help="a results.json written by tlfd reproduce")
-    parser.add_argument("--readme", type=Path, default=Path("README.md"), help="the README to write into")
-    parser.add_argument("--check", type=Path, metavar="README", help="check a README's table against its results.json")
+    parser.add_argument("--out", "--readme", dest="page", type=Path, default=RESULTS_PAGE, metavar="FILE",
+                        help=f"the page to write the table into, between its markers (default {RESULTS_PAGE})")
+    parser.add_argument("--check", type=Path, metavar="FILE", help="check a page's table against its results.json")
     args = parser.parse_args(argv)
     try:
         if args.check is not None:
@@ -108,9 +113,9 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(problems) or f"{args.check}: every number of the table is in its results.json")
             return 1 if problems else 0
         if args.results is None:
-            parser.error("give a RESULTS_JSON, or --check README")
-        write_readme_table(args.results, args.readme)
-        print(f"{args.readme}: table written from {args.results}")
+            parser.error("give a RESULTS_JSON, or --check FILE")
+        write_results_table(args.results, args.page)
+        print(f"{args.page}: table written from {args.results}")
         return 0
     except UserError as error:
         print(f"readme: error: {error}", file=sys.stderr)

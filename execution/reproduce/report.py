@@ -442,14 +442,14 @@ def draw_plots(out: Path, records: dict[str, StageRecord], figures: list[dict[st
     if table:
         drawn.append(_table_i_plot(plt, folder, table))
     if "drqn_loo" in records and records["drqn_loo"].results["mean_accuracy"] is not None:
-        from learning.drqn_loo import plot_folds
+        from learning.policies.drqn.loo import plot_folds
 
         plot_folds(records["drqn_loo"].results, folder / "drqn_folds.png")
         drawn.append("drqn_folds.png")
     for stage_name, prefix in (("tea_canonical_experiments", "mss"), ("tea_experiments", "mss_varied")):
         if stage_name not in records:
             continue
-        from learning.tea_experiments import draw_experiments
+        from learning.policies.feature_experiments import draw_experiments
 
         with tempfile.TemporaryDirectory() as tmp:
             for name in draw_experiments(Path(tmp), records[stage_name].results):

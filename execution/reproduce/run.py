@@ -12,9 +12,9 @@ from execution.reproduce.report import collect, draw_plots, write_report, write_
 from execution.reproduce.stages import check_config_overrides, code_version, run_stages, with_upstream
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
-from formats.executors import Executor, resolve_executor
+from parallel.executors import Executor, resolve_executor
 from formats.jsonfile import read_json
-from formats.locking import output_lock
+from parallel.locking import output_lock
 
 
 def load_overrides(path: Path | None) -> dict[str, dict[str, Any]]:

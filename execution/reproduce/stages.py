@@ -24,12 +24,12 @@ from tqdm import tqdm
 
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
-from formats.executors import Executor, LocalExecutor
+from parallel.executors import Executor, LocalExecutor
 
 STAGE_FILE = "stage.json"
 STAGE_FORMAT = "tlfd-reproduce-stage"
 STAGE_VERSION = 1
-CODE_PACKAGES = ("sim", "learning", "execution", "formats")
+CODE_PACKAGES = ("sim", "learning", "execution", "formats", "parallel")
 # The files whose content makes the code version: the sources and the data the code reads (MJCF,
 # skills and motions as JSON); caches and compiled files are not code.
 CODE_SUFFIXES = (".py", ".xml", ".json")

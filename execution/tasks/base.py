@@ -10,16 +10,26 @@ from typing import Any
 
 import numpy as np
 
-from learning.policies.pretrained import Policy
+from learning.policies.pretrained import PretrainedPolicy
 from execution.runtime import EpisodeHook, ObserverSpec
 
 
 def generate_summary(out: Path, metas: list[dict[str, Any]]) -> tuple[str, int]:
-    """How many demonstrations succeeded, and exit status 1 when some failed."""
+    """The line ``tlfd generate`` prints and its exit status: 0 when the dataset asked for was written
+    (failed demonstrations included: the line counts them), 1 when ``--successful N`` was asked and
+    fewer than N succeeded before the run gave up (``dataset.json`` says what was asked)."""
+    from formats.jsonfile import read_json_object
+
     failed = [i for i, m in enumerate(metas) if not m.get("success", True)]
-    line = f"{out}: {len(metas)} demonstrations, {len(metas) - len(failed)} successful" + \
-        (f"; failed: {failed}" if failed else "")
-    return line, 0 if not failed else 1
+    succeeded = len(metas) - len(failed)
+    line = f"{out}: {len(metas)} demonstrations, {succeeded} successful"
+    if failed:
+        shown = ", ".join(map(str, failed[:10])) + (", ..." if len(failed) > 10 else "")
+        line += f", {len(failed)} failed (episode{'s' if len(failed) > 1 else ''} {shown})"
+    asked = read_json_object(Path(out) / "dataset.json").get("successful")
+    if isinstance(asked, int) and succeeded < asked:
+        return line + f"; fewer than the {asked} successful asked: gave up after {len(metas)} demonstrations", 1
+    return line, 0
 
 
 class TaskRuntime(ABC):
@@ -34,6 +44,10 @@ class TaskRuntime(ABC):
     rollout_size: tuple[int, int] = (64, 64)  # default camera size of rollouts
     rollout_help: str = ""
     rollout_description: str = ""
+    default_time_limit_s: float = 60.0  # simulated seconds before an unfinished episode ends
+    # The faults a rollout can inject, by run_episode keyword: {name: what it does} (a probability each;
+    # ``tlfd rollout TASK`` offers each as --NAME).
+    rollout_faults: dict[str, str] = {}
 
     # -- tlfd generate ---------------------------------------------------------------------------
     def add_generate_arguments(self, parser: argparse.ArgumentParser) -> None:
@@ -49,17 +63,17 @@ class TaskRuntime(ABC):
         return {}
 
     def generate_summary(self, out: Path, metas: list[dict[str, Any]]) -> tuple[str, int]:
-        """The line ``tlfd generate`` prints and its exit status (non-zero when demonstrations failed)."""
+        """The line ``tlfd generate`` prints and its exit status (see :func:`generate_summary`)."""
         return generate_summary(out, metas)
 
     # -- tlfd rollout ----------------------------------------------------------------------------
     @abstractmethod
-    def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+    def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
-        """One rollout under ``policy``; ``time_limit_s`` replaces the task's own time limit (a task
-        that keeps its own may leave the parameter out: ``--time-limit`` is then refused). Returns its
-        ``per_episode`` record (see :func:`execution.runtime.episode_record`)."""
+        """One rollout under ``policy``; ``time_limit_s`` replaces :attr:`default_time_limit_s`, and each
+        of :attr:`rollout_faults` comes as a keyword. Returns its ``per_episode`` record (see
+        :func:`execution.runtime.episode_record`)."""
 
     def recorder(self, path: Path, recording_id: str, index: int) -> EpisodeHook:
         """The hook that logs one rollout episode to a rerun part file."""

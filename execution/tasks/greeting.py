@@ -24,9 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from learning.drqn_features import DepthPerceptionWindow
-from learning.perception.window import PerceptionWindow
-from learning.policies.pretrained import Policy
+from learning.perception.window import DepthPerceptionWindow, PerceptionWindow
+from learning.policies.pretrained import PretrainedPolicy
 from execution.blueprints import RolloutRecorder
 from execution.commands.arguments import non_negative_int, positive_int
 from execution.perception_env import WAIT, PerceptionEnv
@@ -90,7 +89,7 @@ class GreetingScenario:
         return ""
 
 
-def max_prompts_of(policy: Policy) -> int:
+def max_prompts_of(policy: PretrainedPolicy) -> int:
     """How many prompts the demonstrations allowed: the most prompts a demonstration gave."""
     return policy.demonstrated_repeats("prompt")
 
@@ -202,7 +201,7 @@ class GreetingSession:
         self.world.close()
 
 
-def run_greeting_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+def run_greeting_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                          width: int = 64, height: int = 48, preset: str = "fast", render: bool = True,
                          hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None) -> dict[str, Any]:
     """One greeting rollout under ``policy``; returns its ``per_episode`` record.
@@ -316,6 +315,7 @@ class GreetingRuntime(TaskRuntime):
     rollout_help = "the greeting intervention with new simulated participants"
     rollout_description = ("Greeting rollouts with participants not in the training data, balanced over "
                            "Table I's response combinations; prints Table I.")
+    default_time_limit_s = GreetingEnv.max_duration_s
     # A step is a window of 7 frames: 100 windows cover the greeting's 45 s.
     env_id = "Greeting-v0"
     env_entry_point = "execution.tasks.greeting:GreetingEnv"
@@ -342,7 +342,7 @@ class GreetingRuntime(TaskRuntime):
         aborted = sum(m["actions"][-1] == "abort" for m in metas)
         return f"{out}: {len(metas)} sessions ({len(metas) - aborted} rewarded, {aborted} aborted)", 0
 
-    def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+    def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
         return run_greeting_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks,

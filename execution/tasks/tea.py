@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from learning.perception.window import PerceptionWindow
-from learning.policies.pretrained import Policy
+from learning.policies.pretrained import PretrainedPolicy
 from execution.blueprints import RolloutRecorder
 from execution.commands.arguments import positive_int
 from execution.perception_env import WAIT, PerceptionEnv
@@ -181,7 +181,7 @@ class TeaSession:
             self.renderer.close()
 
 
-def run_tea_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+def run_tea_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
                     hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None,
                     grasp_slip: float = 0.0) -> dict[str, Any]:
@@ -190,14 +190,12 @@ def run_tea_episode(policy: Policy, index: int, seed_seq: np.random.SeedSequence
     ``seed_seq`` gives the placement, the world's, the observer's and the injected faults'
     randomness (four streams; the first three are those of a ``spawn(3)``).
     """
-    from learning.policies.pretrained import VisualPolicy
-
     layout_seq, world_seq, observer_seq, fault_seq = seed_seq.spawn(4)
     spec = policy.windows
     session = TeaSession(np.random.default_rng(layout_seq), np.random.default_rng(world_seq), spec.window_frames,
                          spec.stride_frames, width, height, preset, render,
                          TeaMakingEnv.max_duration_s if max_duration_s is None else max_duration_s,
-                         stop_on_failure=not isinstance(policy, VisualPolicy), grasp_slip=grasp_slip,
+                         stop_on_failure=policy.inputs != "frames", grasp_slip=grasp_slip,
                          fault_rng=np.random.default_rng(fault_seq))
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     world = session.world
@@ -275,6 +273,9 @@ class TeaRuntime(TaskRuntime):
     rollout_description = ("Tea rollouts from randomised placements; a rollout succeeds when every sub-task's "
                            "effect is reached in an order the task allows.")
     # A step is a window of 7 frames: 450 windows cover the tea's 300 s.
+    default_time_limit_s = TeaMakingEnv.max_duration_s
+    rollout_faults = {"grasp_slip": "make each grasp fail with probability P when the fingers close (an injected "
+                                    "fault, to measure how often a seeing policy recovers; default 0)"}
     env_id = "TeaMaking-v0"
     env_entry_point = "execution.tasks.tea:TeaMakingEnv"
     env_max_episode_steps = 450
@@ -297,7 +298,7 @@ class TeaRuntime(TaskRuntime):
         return {"order": args.order, "demonstrators": args.demonstrators, "depth": args.depth,
                 "rerun_path": args.rerun, "subtasks": args.subtasks}
 
-    def run_episode(self, policy: Policy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
+    def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None,
                     grasp_slip: float = 0.0) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from learning.policies.configuration_file import ConfigFile
+from learning.configuration import ConfigFile
 
 
 @dataclass

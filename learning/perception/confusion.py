@@ -10,7 +10,7 @@ import numpy as np
 
 from formats.errors import UserError
 from formats.jsonfile import read_json
-from learning.perception.labels import OBSERVATION_CLASSES
+from learning.observations import OBSERVATION_CLASSES
 
 
 def paper_like_confusion() -> dict[str, dict[str, float]]:

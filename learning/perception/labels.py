@@ -12,9 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-OBSERVATION_CLASSES: tuple[str, ...] = ("ROBOT", "HUMAN", "NULL")
-ROBOT, HUMAN, NULL = OBSERVATION_CLASSES
-ACTOR_CLASS = {"robot": ROBOT, "human": HUMAN}
+from learning.observations import ACTOR_CLASS, HUMAN, NULL
 
 
 @dataclass(frozen=True)

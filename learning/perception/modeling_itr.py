@@ -49,7 +49,7 @@ from formats.atomic import write_json_atomic
 from formats.dataset import Episode
 from formats.errors import DatasetError, ModelError
 from formats.jsonfile import read_json_object
-from learning.dataset import split_groups
+from learning.dataset import split_groups, split_key
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.itr_graph import RELATION_TYPES, Events, ItrGraph, extract_events, feature_thresholds, graph_of
 
@@ -61,13 +61,12 @@ NETWORKS = ("backbone", "gcn", "spatial")
 # ---------------------------------------------------------------------------------------------- data
 
 def demonstrator_of(episode: Episode) -> str:
-    """The demonstrator of a tea episode (``meta.demonstrator.demonstrator_id``)."""
+    """Who an episode's demonstration is held out with: its demonstrator where ``meta.json`` names one
+    (``demonstrator.demonstrator_id``), else its split group (:func:`learning.dataset.split_key`: the
+    participant, or the episode itself)."""
     person = episode.meta.get("demonstrator")
     ident = person.get("demonstrator_id") if isinstance(person, dict) else person
-    if not isinstance(ident, str):
-        raise DatasetError(f"{episode.path / 'meta.json'}: field 'demonstrator' must name the demonstrator "
-                           "(demonstrator.demonstrator_id); the features are held out by demonstrator")
-    return ident
+    return ident if isinstance(ident, str) else split_key(episode)
 
 
 def split_demonstrators(episodes: Sequence[Episode], fraction: float, seed: int) -> tuple[list[str], list[str]]:
@@ -75,7 +74,7 @@ def split_demonstrators(episodes: Sequence[Episode], fraction: float, seed: int)
     people = sorted({demonstrator_of(e) for e in episodes})
     if len(people) < 2:
         raise DatasetError(f"the features hold out demonstrators, and the dataset has {len(people)} "
-                           "(generate it with --demonstrators 2 or more)")
+                           "(it needs demonstrations by 2 or more)")
     return split_groups(people, fraction, seed)
 
 

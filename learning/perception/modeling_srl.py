@@ -30,7 +30,8 @@ from formats.jsonfile import read_json_object
 from learning.dataset import Episode
 from learning.perception.configuration_srl import SrlConfig
 from learning.perception.features import window_flow, window_spectrogram
-from learning.perception.labels import OBSERVATION_CLASSES, window_class
+from learning.observations import OBSERVATION_CLASSES
+from learning.perception.labels import window_class
 from learning.perception.observer import Observer
 from learning.perception.window import PerceptionWindow
 

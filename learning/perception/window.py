@@ -6,7 +6,7 @@ oracle observer gets the truth through an argument of its own; see ``execution.o
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,3 +22,12 @@ class PerceptionWindow:
     frames: np.ndarray  # (N, H, W, 3) uint8, or (0, 0, 0, 3) when the loop does not render
     audio: np.ndarray | None = None  # mono float32 samples over [start_s, end_s) (the greeting's microphone)
     audio_rate: int | None = None
+
+
+@dataclass(frozen=True)
+class DepthPerceptionWindow(PerceptionWindow):
+    """A perception window that also holds the depth camera's frames and the head's box in each
+    head-camera frame (what a policy with ``perception_streams`` asks the loop for)."""
+
+    depth: np.ndarray | None = field(default=None, repr=False)  # (N, H, W) uint16 millimetres
+    head_boxes: tuple | None = None  # (left, top, right, bottom) or None per frame

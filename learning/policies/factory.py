@@ -1,7 +1,8 @@
 """Choosing a policy class by name: ``tlfd train --policy NAME`` and the ``type`` field of ``config.json``.
 
-A new policy adds ``configuration_<name>.py`` and ``modeling_<name>.py`` beside these files and
-one line to :data:`POLICY_CLASSES` (or calls :func:`register_policy` from its own module).
+A new policy adds a folder ``<name>/`` beside this file with ``configuration_<name>.py`` and
+``modeling_<name>.py``, and one line to :data:`POLICY_CLASSES` (or calls :func:`register_policy` from
+its own module).
 """
 
 from __future__ import annotations
@@ -12,29 +13,28 @@ from typing import Any
 
 from formats.errors import ModelError, UserError
 from formats.jsonfile import read_json_object
-from learning.policies.pretrained import Policy
+from learning.policies.pretrained import PretrainedPolicy
 
 # type -> "module:Class"; imported on first use so that the CLI starts without torch.
 POLICY_CLASSES: dict[str, str] = {
-    "itbn": "learning.policies.modeling_itbn:ItbnPolicy",
-    "reactive": "learning.policies.modeling_reactive:ReactivePolicy",
-    "drqn": "learning.policies.modeling_drqn:DrqnPolicy",
-    "maxent": "learning.policies.modeling_maxent:MaxEntFeaturePolicy",
-    "bc": "learning.policies.modeling_bc:BcFeaturePolicy",
-    "gti": "learning.policies.modeling_gti:GtiPolicy",
+    "itbn": "learning.policies.itbn.modeling_itbn:ItbnPolicy",
+    "reactive": "learning.policies.reactive.modeling_reactive:ReactivePolicy",
+    "drqn": "learning.policies.drqn.modeling_drqn:DrqnPolicy",
+    "maxent": "learning.policies.maxent.modeling_maxent:MaxEntFeaturePolicy",
+    "bc": "learning.policies.bc.modeling_bc:BcFeaturePolicy",
+    "gti": "learning.policies.gti.modeling_gti:GtiPolicy",
 }
-FEATURE_POLICIES = ("maxent", "bc", "gti")  # tea policies over the video features (they need --features)
 DEFAULT_POLICY = "itbn"
 
 
-def register_policy(type_name: str, target: str | type[Policy]) -> None:
+def register_policy(type_name: str, target: str | type[PretrainedPolicy]) -> None:
     """Make ``type_name`` a policy type: ``target`` is the class or its ``"module:Class"`` path."""
     if isinstance(target, type):
         target = f"{target.__module__}:{target.__qualname__}"
     POLICY_CLASSES[type_name] = target
 
 
-def policy_class(type_name: str) -> type[Policy]:
+def policy_class(type_name: str) -> type[PretrainedPolicy]:
     """The policy class registered as ``type_name``."""
     try:
         target = POLICY_CLASSES[type_name]
@@ -58,6 +58,6 @@ def model_type(model_dir: str | Path) -> str:
     return type_name
 
 
-def make_policy(model_dir: str | Path, **kwargs: Any) -> Policy:
+def make_policy(model_dir: str | Path, **kwargs: Any) -> PretrainedPolicy:
     """The policy saved in ``model_dir``, of the class its ``config.json`` names."""
     return policy_class(model_type(model_dir)).from_pretrained(Path(model_dir), **kwargs)

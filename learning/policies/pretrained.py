@@ -17,7 +17,8 @@ import numpy as np
 
 from formats.errors import UserError
 from learning.dataset import Dataset, Episode
-from learning.perception.labels import OBSERVATION_CLASSES, WindowSpec
+from learning.observations import OBSERVATION_CLASSES
+from learning.perception.labels import WindowSpec
 from learning.perception.window import PerceptionWindow
 
 ACTION_ENDS = ("observed", "reported")
@@ -75,20 +76,28 @@ class TrainingData:
     dataset: Dataset
     train: tuple[Episode, ...]
     info: dict[str, Any]
+    # The video feature model trained with the policy (learning.perception.modeling_itr.FeatureModel),
+    # for the policies that declare ``needs_features``; None otherwise.
+    features: Any = None
 
 
-class Policy(ABC):
-    """A high-level policy over observation windows (see the module docstring).
+class PretrainedPolicy(ABC):
+    """What every high-level policy has: its task, configuration, training record, state and files.
 
-    ``action_end`` says how the policy learns that its own action ended: ``"observed"`` (from
-    its windows) or ``"reported"`` (the executor calls :meth:`action_finished`; a policy that
-    observes its ends ignores those calls).
+    A policy takes its inputs through one of two protocols, named by :attr:`inputs`: a
+    :class:`Policy` takes observation windows (``step``) and the executor's reports
+    (``action_finished``); a :class:`VisualPolicy` takes camera frames only (``see``) and is asked
+    for an action while the robot is idle (``decide``).
     """
 
     type: ClassVar[str]  # the ``type`` field of config.json that selects this class
+    inputs: ClassVar[str]  # "windows" (a Policy) or "frames" (a VisualPolicy)
     # What its windows' perception must carry beyond the head camera and the microphone, where the
     # task's session can film it: "depth" (the depth camera), "head_box" (the head in each frame).
     perception_streams: ClassVar[tuple[str, ...]] = ()
+    # Whether it chooses from the video features (learning.perception.modeling_itr), which are then
+    # trained with it from the dataset's video (train_model(..., features=True)).
+    needs_features: ClassVar[bool] = False
 
     def __init__(self, action_end: str = "observed"):
         if action_end not in ACTION_ENDS:
@@ -127,14 +136,6 @@ class Policy(ABC):
     @abstractmethod
     def reset(self) -> None:
         """Start a new episode."""
-
-    @abstractmethod
-    def step(self, window: ObservationWindow) -> str | None:
-        """Take one observation window; returns the robot action to start now, or None."""
-
-    @abstractmethod
-    def action_finished(self, end_s: float) -> None:
-        """The executor reports that the robot's last action ended at ``end_s``."""
 
     @property
     @abstractmethod
@@ -178,6 +179,25 @@ class Policy(ABC):
         """A configuration file of this policy (the fields of its dataclass)."""
 
 
+class Policy(PretrainedPolicy):
+    """A high-level policy over observation windows (see the module docstring).
+
+    ``action_end`` says how the policy learns that its own action ended: ``"observed"`` (from
+    its windows) or ``"reported"`` (the executor calls :meth:`action_finished`; a policy that
+    observes its ends ignores those calls).
+    """
+
+    inputs: ClassVar[str] = "windows"
+
+    @abstractmethod
+    def step(self, window: ObservationWindow) -> str | None:
+        """Take one observation window; returns the robot action to start now, or None."""
+
+    @abstractmethod
+    def action_finished(self, end_s: float) -> None:
+        """The executor reports that the robot's last action ended at ``end_s``."""
+
+
 @dataclass(frozen=True, slots=True)
 class CameraFrames:
     """All a :class:`VisualPolicy` is ever given: camera frames and the times they were filmed.
@@ -196,21 +216,21 @@ class CameraFrames:
                              f"{self.frames.shape} and {len(self.times)} times")
 
 
-class VisualPolicy(Policy):
+class VisualPolicy(PretrainedPolicy):
     """A policy whose only input is the camera (the MSS paper's robot watching the table).
 
     The loop hands it every frame it filmed (less those lost) through :meth:`see`, and asks
-    :meth:`decide` for the next action only while the robot is idle. It is told nothing else:
-    :meth:`step` and :meth:`action_finished`, the window and executor-report inputs of other
-    policies, raise, and :meth:`see` accepts nothing but :class:`CameraFrames`. So whatever the
-    policy knows of what has been done, it saw.
+    :meth:`decide` for the next action only while the robot is idle. It has no window or
+    executor-report input, and :meth:`see` accepts nothing but :class:`CameraFrames`. So what it
+    knows of what has been done, it saw, and the times it was asked.
     """
 
-    def step(self, window: ObservationWindow) -> str | None:
-        raise TypeError(f"the {self.type} policy sees camera frames only: the loop calls see() and decide()")
+    inputs: ClassVar[str] = "frames"
 
-    def action_finished(self, end_s: float) -> None:
-        raise TypeError(f"the {self.type} policy takes no executor report")
+    @property
+    @abstractmethod
+    def frame_size(self) -> tuple[int, int]:
+        """(width, height) of the frames it learned from: the camera size its rollouts default to."""
 
     def see(self, frames: CameraFrames) -> None:
         """Take the frames filmed since the last call."""

@@ -25,7 +25,7 @@ class TaskDefinition:
     ``scene_builder`` and ``generator`` are ``"module:function"`` paths, imported on first use so
     that listing tasks does not load MuJoCo models. ``generator(out, episodes, seed=, executor=,
     fps=, width=, height=, preset=, progress=, **options)`` writes (or completes) a dataset, its
-    episodes run on ``executor`` (a ``formats.executors.Executor``), and returns every episode's
+    episodes run on ``executor`` (a ``parallel.executors.Executor``), and returns every episode's
     meta record.
     """
 

@@ -11,9 +11,9 @@ import pytest
 from execution.cli import main
 from execution.rollout import rollout
 from learning.dataset import load_dataset
-from learning.drqn_features import episode_listening_windows
-from learning.policies.configuration_drqn import DrqnConfig
-from learning.policies.modeling_drqn import DrqnModel, build_network
+from learning.policies.drqn.features import episode_listening_windows
+from learning.policies.drqn.configuration_drqn import DrqnConfig
+from learning.policies.drqn.modeling_drqn import DrqnModel, build_network
 from sim.tasks.greeting.dataset import generate_greeting
 
 SMALL = DrqnConfig(image_size=36, conv1_filters=4, conv2_filters=8, conv3_filters=8, lstm_units=8, threads=1)
@@ -107,7 +107,7 @@ MARGIN = 0.08
 
 @pytest.mark.slow
 def test_the_drqn_beats_the_random_policy_on_a_held_out_participant(tmp_path):
-    from learning.drqn_loo import leave_one_participant_out
+    from learning.policies.drqn.loo import leave_one_participant_out
 
     data = tmp_path / "data"
     generate_greeting(data, 40, participants=5, seed=5, width=64, height=48, max_prompts=2, depth=True,

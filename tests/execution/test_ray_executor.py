@@ -20,7 +20,7 @@ from execution.cli import main
 from execution.rollout import rollout
 from formats.dataset import episode_dir
 from formats.errors import UserError
-from formats.executors import LocalExecutor, RayExecutor
+from parallel.executors import LocalExecutor, RayExecutor
 from formats.jsonfile import read_json_object
 from learning.train import train_model
 from sim.tasks.greeting.dataset import generate_greeting

@@ -1,5 +1,5 @@
 """``tlfd reproduce``: the stage engine's caching, one section end to end on a tiny configuration,
-the README table generator, and bad arguments refused in one line."""
+the results page's table generator, and bad arguments refused in one line."""
 
 from __future__ import annotations
 
@@ -139,16 +139,24 @@ def test_a_rerun_runs_nothing_and_a_changed_stage_config_reruns_it_and_those_aft
     assert after["speed_generation"] == mtimes["speed_generation"]
 
 
-def test_the_readme_table_holds_only_numbers_of_the_results_json_it_names(speed_run, tmp_path):
+def test_the_results_table_holds_only_numbers_of_the_results_json_it_names(speed_run, tmp_path):
     _, out, _ = speed_run
-    page = tmp_path / "README.md"
+    page = tmp_path / "docs" / "results.md"
+    page.parent.mkdir()
     page.write_text(f"# title\n\n{readme.BEGIN}\n{readme.END}\n\nafter\n")
-    assert readme.main([str(out / "results.json"), "--readme", str(page)]) == 0
+    assert readme.main([str(out / "results.json"), "--out", str(page)]) == 0
     text = page.read_text()
     assert text.startswith("# title\n") and text.endswith("\nafter\n")
+    # The page names its results.json relative to its own folder.
+    assert f"From `../../{out.relative_to(tmp_path.parent).as_posix()}/results.json`" in text
     rows = [line for line in text.splitlines() if line.startswith("| speed.")]
     assert len(rows) == len(json.loads((out / "results.json").read_text())["figures"])
     assert readme.check_table(page) == []
+    # --readme, the option's other name, writes the same table.
+    other = tmp_path / "README.md"
+    other.write_text(f"{readme.BEGIN}\n{readme.END}\n")
+    assert readme.main([str(out / "results.json"), "--readme", str(other)]) == 0
+    assert [line for line in other.read_text().splitlines() if line.startswith("| speed.")] == rows
     # A number typed in by hand is caught.
     cells = rows[0].split("|")
     cells[4] = " 99.9 typed in "
@@ -238,6 +246,5 @@ def test_an_unreadable_or_wrong_config_is_a_one_line_error(tmp_path, capsys, con
     assert not (tmp_path / "o" / "stages").exists()
 
 
-def test_the_readmes_own_results_table_holds_only_numbers_of_its_results_json():
-    # Empty until a full run's results.json is committed and the table written from it.
-    assert readme.check_table(Path(__file__).resolve().parents[2] / "README.md") == []
+def test_the_results_pages_own_table_holds_only_numbers_of_its_results_json():
+    assert readme.check_table(Path(__file__).resolve().parents[2] / "docs" / "results.md") == []

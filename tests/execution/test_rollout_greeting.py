@@ -15,9 +15,9 @@ from execution.cli import main
 from execution.runtime import ObserverSpec
 from execution.tasks.greeting import TABLE_I_RESPONSES, GreetingScenario, run_greeting_episode
 from execution.rollout import rollout, rollout_seeds
-from learning.policies.configuration_itbn import paper_like_confusion
+from learning.policies.itbn.configuration_itbn import paper_like_confusion
 from formats.errors import UserError
-from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
+from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
 
 SMALL = dict(width=32, height=24)

@@ -14,7 +14,7 @@ from execution.cli import main
 from execution.rollout import rollout
 
 from formats.errors import UserError
-from formats.locking import output_lock
+from parallel.locking import output_lock
 from learning.train import train_model
 
 EPISODES, SEED = 8, 6

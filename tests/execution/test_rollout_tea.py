@@ -13,8 +13,8 @@ import pytest
 from execution.rollout import rollout, rollout_seeds
 from execution.runtime import ObserverSpec
 from execution.tasks.tea import TERMINAL_SUBTASKS, run_tea_episode
-from learning.policies.configuration_itbn import paper_like_confusion
-from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
+from learning.policies.itbn.configuration_itbn import paper_like_confusion
+from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model
 from formats.atomic import write_json_atomic as write_json
 from formats.dataset import DatasetHeader, Segment

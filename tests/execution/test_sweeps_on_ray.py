@@ -12,8 +12,8 @@ pytest.importorskip("ray")  # the optional extra: pip install 'temporal-lfd[ray]
 
 from execution.cli import main
 from learning.perception.configuration_itr import ItrConfig
-from learning.policies.configuration_drqn import DrqnConfig
-from learning.policies.modeling_drqn import DrqnModel, build_network
+from learning.policies.drqn.configuration_drqn import DrqnConfig
+from learning.policies.drqn.modeling_drqn import DrqnModel, build_network
 from sim.tasks.greeting.dataset import generate_greeting
 
 SMALL_DRQN = DrqnConfig(image_size=36, conv1_filters=4, conv2_filters=8, conv3_filters=8, lstm_units=8, epochs=1,

@@ -15,8 +15,8 @@ from execution.tasks.tea import run_tea_episode
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.window import PerceptionWindow
 from learning.policies.factory import make_policy
-from learning.policies.modeling_bc import BcFeaturePolicy
-from learning.policies.modeling_maxent import MaxEntFeaturePolicy
+from learning.policies.bc.modeling_bc import BcFeaturePolicy
+from learning.policies.maxent.modeling_maxent import MaxEntFeaturePolicy
 from learning.policies.pretrained import CameraFrames, VisualPolicy
 
 TINY = ItrConfig(image_size=32, clip_frames=16, channels=[8, 16], bottleneck=8, epochs=2, frames_per_clip=4,
@@ -83,9 +83,8 @@ def test_the_policy_sees_camera_frames_only_and_chooses_while_the_robot_is_idle(
         assert not any(start < t < end - 1e-6 for t in asked), (label, start, end)
     # The two sub-tasks it learned never finish tea: the episode ends at the time limit, judged by the task state.
     assert not record["success"] and record["duration_s"] == pytest.approx(16.0, abs=0.01)
-    # The executor-report and window inputs of other policies are refused by the interface.
-    with pytest.raises(TypeError):
-        policy.action_finished(1.0)
+    # The executor-report and window inputs of other policies are not in its interface at all.
+    assert policy.inputs == "frames" and not hasattr(policy, "action_finished") and not hasattr(policy, "step")
     with pytest.raises(TypeError):
         VisualPolicy.see(policy, PerceptionWindow(0.0, 1.0, np.zeros(1), np.zeros((1, 32, 32, 3), np.uint8)))
 
@@ -187,7 +186,7 @@ def test_grasp_slip_fails_the_grasps_and_a_seeing_policy_goes_on_choosing(traine
 def test_the_bc_baseline_reads_the_same_features_and_state(trained, tmp_path):
     import shutil
 
-    from learning.policies.configuration_bc import BcConfig
+    from learning.policies.bc.configuration_bc import BcConfig
 
     _, root = trained
     # The features' training fitted both policies (features/policies.json, bc.pt); a model folder
@@ -209,7 +208,7 @@ def test_the_bc_baseline_reads_the_same_features_and_state(trained, tmp_path):
 def test_seen_is_the_r_gcns_reading_of_each_clip_after_the_first_in_training_and_in_the_loop(trained):
     from formats.dataset import read_dataset
     from learning.perception.modeling_itr import clip_indices, read_frames
-    from learning.tea_decisions import episode_decisions
+    from learning.policies.feature_state import episode_decisions
 
     data, root = trained
     policy = make_policy(root / "maxent")
@@ -281,8 +280,8 @@ def test_frame_drop_draws_once_per_frame_and_holds_the_last_frame_for_window_obs
 @pytest.mark.slow  # two ResNet-18 trainings: kept out of CI's run for the suite's time
 def test_the_gti_baseline_trains_saves_and_chooses_from_the_current_frame(trained, tmp_path):
     from learning.dataset import load_dataset
-    from learning.policies.configuration_gti import GtiConfig
-    from learning.policies.modeling_gti import GtiPolicy
+    from learning.policies.gti.configuration_gti import GtiConfig
+    from learning.policies.gti.modeling_gti import GtiPolicy
     from learning.policies.pretrained import TrainingData
 
     data, root = trained

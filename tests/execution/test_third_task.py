@@ -52,3 +52,24 @@ def test_an_unregistered_task_is_refused_in_one_line(capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:
         main(["generate", "reach", "--episodes", "1", "--out", str(tmp_path)])
     assert exit_info.value.code == 2 and "invalid choice: 'reach'" in capsys.readouterr().err
+
+
+def test_a_third_task_trains_a_feature_policy_and_rolls_it_out_watching_the_camera(reach, tmp_path, capsys):
+    """The feature policies are not the tea's: any task whose dataset has video can learn them."""
+    from learning.perception.configuration_itr import ItrConfig
+
+    data, model, out = tmp_path / "data", tmp_path / "model", tmp_path / "rollout"
+    assert main(["generate", "reach", "--episodes", "6", "--out", str(data), "--width", "32", "--height", "32"]) == 0
+    ItrConfig(image_size=32, clip_frames=8, channels=[8, 16], bottleneck=8, epochs=2, frames_per_clip=4,
+              crop_pixels=2, gcn_hidden=16, gcn_epochs=4, spatial_epochs=4, threads=1).save(tmp_path / "itr.json")
+    assert main(["train", "reach", "--features", "--features-config", str(tmp_path / "itr.json"), "--top-features",
+                 "4", "--data", str(data), "--out", str(model)]) == 0
+    config = json.loads((model / "config.json").read_text())
+    record = json.loads((model / "model.json").read_text())
+    assert config["type"] == "maxent" and record["task"] == "reach" and record["terminal"] == ["reach_right"]
+    capsys.readouterr()
+    assert main(["rollout", "reach", "--model", str(model), "--observer", "learned", "--episodes", "1",
+                 "--out", str(out)]) == 0
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["task"] == "reach" and info["policy"] == "maxent" and info["render"]["width"] == 32
+    assert info["per_episode"][0]["actions"], "the policy chose from what it saw"

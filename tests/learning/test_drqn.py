@@ -10,12 +10,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from learning.drqn_features import (
+from learning.policies.drqn.features import (
     ACTIONS, FrameImages, ListeningWindow, admissible, audio_image, listened_frames, rgb_image,
 )
-from learning.policies.configuration_drqn import DrqnConfig
+from learning.policies.drqn.configuration_drqn import DrqnConfig
 from learning.policies.factory import make_policy
-from learning.policies.modeling_drqn import DrqnModel, DrqnPolicy, fit_drqn, q_values
+from learning.policies.drqn.modeling_drqn import DrqnModel, DrqnPolicy, fit_drqn, q_values
 
 # The paper's network at a size a test trains in about a second.
 SMALL = DrqnConfig(image_size=52, conv1_filters=8, conv2_filters=16, conv3_filters=16, lstm_units=16,
@@ -87,8 +87,8 @@ def test_the_target_network_is_synced_and_its_weights_change():
 def test_the_inference_statistics_are_the_training_windows_averages_under_the_final_weights():
     import torch
 
-    from learning.drqn_features import FrameImages
-    from learning.policies.modeling_drqn import population_statistics
+    from learning.policies.drqn.features import FrameImages
+    from learning.policies.drqn.modeling_drqn import population_statistics
 
     windows = synthetic_windows(SMALL.image_size)
     network, _ = fit_drqn(windows, SMALL, 1, progress=None)
@@ -142,7 +142,7 @@ def test_learning_the_synthetic_rule_beats_the_random_policy():
     config = dataclasses.replace(SMALL, epochs=12)
     windows = synthetic_windows(config.image_size, sessions=12)
     network, _ = fit_drqn(windows, config, 1, progress=None)
-    from learning.drqn_loo import score_decisions
+    from learning.policies.drqn.loo import score_decisions
 
     held_out = synthetic_windows(config.image_size, sessions=8, seed=5)
     scores = score_decisions(network, held_out, 1)

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from greeting_segments import write_greeting_dataset
 
-from learning.policies.configuration_itbn import ItbnConfig
+from learning.policies.itbn.configuration_itbn import ItbnConfig
 from learning.dataset import Episode, Segment, load_dataset
-from learning.itbn import Itbn, TemporalStatistics, episode_table, relation_node
+from learning.itbn import Itbn
+from learning.itbn_tables import TemporalStatistics, episode_table, relation_node
 from learning.itbn_fit import ItbnBic
 from learning.itbn_inference import CompiledInference, PgmpyInference, query_shape
 
@@ -144,7 +145,8 @@ def test_a_saved_itbn_loads_and_answers_without_pgmpy(greeting_itbn, tmp_path):
     query = ("prompt", frozenset({"sd"}), {relation_node("sd", "prompt"): "b"}, "ROBOT")
     script = (
         "import json, sys\n"
-        "from learning.itbn import Itbn, relation_node\n"
+        "from learning.itbn import Itbn\n"
+        "from learning.itbn_tables import relation_node\n"
         "from learning.itbn_inference import CompiledInference\n"
         f"itbn = Itbn.from_json(json.loads(open({str(path)!r}).read()))\n"
         f"print(CompiledInference(itbn).posterior('prompt', frozenset({{'sd'}}), {{relation_node('sd', 'prompt'): 'b'}}, 'ROBOT'))\n"

@@ -8,9 +8,9 @@ import pytest
 from greeting_segments import write_greeting_dataset
 from tea_segments import TEA, write_tea_dataset
 
-from learning.policies.configuration_itbn import ItbnConfig
+from learning.policies.itbn.configuration_itbn import ItbnConfig
 from learning.dataset import load_dataset
-from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow, learn_waits
+from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow, learn_waits
 from learning.train import train_model
 
 ROBOT_WINDOWS = 4  # each robot action shows as ROBOT in the 4 windows after it starts

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from learning.dataset import Episode, Segment
-from learning.itbn import Itbn, TemporalStatistics, episode_table, relation_node
+from learning.itbn import Itbn
+from learning.itbn_tables import TemporalStatistics, episode_table, relation_node
 from learning.itbn_fit import learn_structure
-from learning.policies.configuration_itbn import ItbnConfig
+from learning.policies.itbn.configuration_itbn import ItbnConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 TEA = ["turn_on_oven", "add_water", "add_teabag", "add_sugar", "add_milk", "stir", "turn_off_oven"]
@@ -113,7 +114,7 @@ def test_tea_edges_follow_the_demonstrated_partial_order():
 def robot_actions(policy, windows: int = 300) -> list[str]:
     """The actions ``policy`` takes when nobody else is in the scene: ROBOT windows while its action
     runs, else NULL."""
-    from learning.policies.modeling_itbn import ObservationWindow
+    from learning.policies.itbn.modeling_itbn import ObservationWindow
 
     config = policy.config
     actions, robot_until = [], -1
@@ -129,7 +130,7 @@ def robot_actions(policy, windows: int = 300) -> list[str]:
 
 
 def test_a_policy_from_varied_orders_need_not_follow_the_label_order():
-    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
+    from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 
     # Milk always before sugar, against the labels' order; teabag anywhere.
     middles = [m for m in TEA_MIDDLES if m.index("add_milk") < m.index("add_sugar")]
@@ -142,7 +143,7 @@ def test_a_policy_from_varied_orders_need_not_follow_the_label_order():
 
 
 def test_among_unordered_sub_tasks_the_policy_follows_the_demonstrators_habit():
-    from learning.policies.modeling_itbn import ItbnPolicy, ItbnReasoningModel
+    from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 
     # Teabag before milk always; sugar mostly right after the water (4 of 6), which the label
     # order (teabag first) would not choose.
@@ -153,7 +154,7 @@ def test_among_unordered_sub_tasks_the_policy_follows_the_demonstrators_habit():
 
 
 def test_a_task_whose_demonstrations_show_absences_gets_no_null_sessions():
-    from learning.itbn import needs_null_sessions
+    from learning.itbn_tables import needs_null_sessions
 
     episodes = tea_episodes(TEA_MIDDLES)
     stats = TemporalStatistics.from_episodes(episodes, TEA_ACTORS, TEA, ItbnConfig().eps)

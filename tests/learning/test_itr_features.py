@@ -13,8 +13,9 @@ from execution.cli import main
 from learning.dataset import load_dataset
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.modeling_itr import FeatureModel, clip_maps, concatenate, episode_clips, train_features
-from learning.tea_decisions import accuracy as tea_accuracy
-from learning.tea_decisions import all_decisions, fit_policy
+from learning.policies.feature_state import accuracy as tea_accuracy
+from learning.policies.feature_policy import fit_policy
+from learning.policies.feature_state import all_decisions
 from sim.tasks.tea.dataset import generate_tea
 
 TINY = ItrConfig(image_size=32, clip_frames=16, channels=[8, 16], bottleneck=8, epochs=2, frames_per_clip=4,
@@ -89,15 +90,16 @@ def test_train_tea_features_writes_a_model_that_loads_and_is_the_same_for_the_sa
     assert set(metrics["accuracy"]) == {"maxent", "bc"} and all(0 <= v <= 1 for v in metrics["accuracy"].values())
 
 
-def test_features_of_a_greeting_dataset_or_a_broken_model_are_one_line_errors(tmp_path, capsys):
+def test_features_of_a_dataset_without_video_or_a_broken_model_are_one_line_errors(tmp_path, capsys):
     from greeting_segments import write_greeting_dataset
 
     data = write_greeting_dataset(tmp_path / "data")
     assert main(["train", "greeting", "--features", "--data", str(data), "--out", str(tmp_path / "m")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("tlfd: error:") and "tea" in err[-1]
+    # Any task's dataset with video can train the features; this one holds labels only.
+    assert err[-1].startswith("tlfd: error:") and "video" in err[-1]
     assert main(["evaluate", "greeting", "--model", str(tmp_path), "--data", str(data), "--frame-loss", "0.1"]) == 2
-    assert "tea" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert "no video features" in capsys.readouterr().err.strip().splitlines()[-1]
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"bottleneck": "many"}))
     assert main(["train", "tea", "--features", "--features-config", str(bad), "--data", str(data),

@@ -1,4 +1,4 @@
-"""The MSS paper's maximum-entropy policy (learning.maxent): the fit recovers known lambdas and matches
+"""The MSS paper's maximum-entropy policy (learning.policies.maxent.fit): the fit recovers known lambdas and matches
 the demonstrations' feature expectations."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from learning.maxent import feature_expectations, fit_maxent
+from learning.policies.maxent.fit import feature_expectations, fit_maxent
 
 
 def sample(weights, bias, n, rng):
@@ -64,7 +64,7 @@ def test_bad_inputs_are_refused():
 def test_the_allowed_choices_follow_the_demonstrated_partial_order():
     from types import SimpleNamespace
 
-    from learning.tea_decisions import Decisions, allowed_choices, demonstrated_precedence
+    from learning.policies.feature_state import Decisions, allowed_choices, demonstrated_precedence
 
     labels = ["on", "water", "sugar", "milk", "off"]
 

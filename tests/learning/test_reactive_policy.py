@@ -7,7 +7,7 @@ from greeting_segments import write_greeting_dataset
 
 from formats.errors import ModelError
 from learning.policies.factory import make_policy
-from learning.policies.modeling_reactive import ReactivePolicy
+from learning.policies.reactive.modeling_reactive import ReactivePolicy
 from learning.policies.pretrained import ObservationWindow
 from learning.train import train_model
 

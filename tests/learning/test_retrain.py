@@ -10,7 +10,7 @@ from greeting_segments import write_greeting_dataset
 from execution.cli import main
 from formats.errors import UserError
 from learning.evaluate import evaluate
-from learning.policies.modeling_itbn import ItbnPolicy
+from learning.policies.itbn.modeling_itbn import ItbnPolicy
 from learning.train import train_model
 
 

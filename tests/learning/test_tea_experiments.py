@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from learning.tea_decisions import Decisions
-from learning.tea_experiments import run_sweep
+from learning.policies.feature_state import Decisions
+from learning.policies.feature_experiments import run_sweep
 
 B, CLASSES, STEPS = 32, 4, 4
 

@@ -15,7 +15,7 @@ from processes import live_processes, survivors
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment, episode_dir
 from formats.errors import UserError
-from formats.locking import output_lock
+from parallel.locking import output_lock
 from sim.dataset import generate
 from sim.video import read_video
 

@@ -23,7 +23,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader
 from formats.errors import UserError
-from formats.executors import Executor
+from parallel.executors import Executor
 from sim.dataset import generate
 from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
@@ -115,12 +115,14 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
                       fps: int = 15, width: int = 640, height: int = 480, max_prompts: int = 1,
                       compliant_share: float = STUDY_COMPLIANT_SHARE, preset: str = "fast",
                       progress: bool = True, executor: Executor | None = None,
-                      depth: bool = False) -> list[dict[str, Any]]:
+                      depth: bool = False, successful: bool = False) -> list[dict[str, Any]]:
     """Generate (or complete) a greeting dataset at ``out``; returns every episode's meta.
 
     The sessions run on ``executor`` (default: ``workers`` local processes). ``depth`` also
     writes each episode's ``depth.npz`` (the depth camera to the robot's left, uint16 millimetres,
-    one frame per video frame) and ``head_boxes.json`` (the participant's head in each video frame)."""
+    one frame per video frame) and ``head_boxes.json`` (the participant's head in each video frame).
+    ``successful``: ``episodes`` counts the successful sessions (``dataset.json`` says so); every
+    session succeeds (the operator follows the protocol), so none is added to the study's plan."""
     if max_prompts < 0:
         raise UserError(f"--max-prompts must be >= 0, got {max_prompts}")
     if fps < 1:
@@ -136,6 +138,7 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
         # Prompts repeat up to --max-prompts; a person may answer while the robot still speaks.
         may_repeat=("prompt",), may_overlap=tuple(("response", a) for a in ROBOT_ACTIONS),
         cameras=(config.camera, config.depth_camera) if depth else (config.camera,), render_preset=preset, seed=seed, episodes=episodes,
+        successful=episodes if successful else None,
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
                "audio_sample_rate": SAMPLE_RATE, "depth": depth,
                **({"depth_camera": config.depth_camera} if depth else {})},

@@ -6,22 +6,32 @@ how fast they move, how long they pause between sub-tasks, how much their hand t
 episode ``i`` is performed by demonstrator ``i % D``. The demonstrator chooses the order
 (``canonical`` or ``varied`` within the task's partial order) and the style; the skills
 themselves come from the keyframe files, performed by :class:`sim.tasks.tea.world.TeaWorld`.
+
+A demonstration stops at its first failed sub-task, and its segments are what was performed
+(:func:`performed_segments`): a sub-task that failed before it moved (a precondition, such as an
+object knocked over by an earlier one, or a pose out of reach) has no segment; one that failed
+while it ran has its segment up to where it stopped. ``grasp_slip`` injects failures for tests:
+each grasp slips with that probability (:class:`TeaWorld`'s fault, drawn from a seed of the
+episode's own that nothing else draws from); at the default 0 nothing is drawn.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
 from formats.errors import UserError
-from formats.executors import Executor
+from parallel.executors import Executor
 from sim.dataset import generate
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
+
+if TYPE_CHECKING:
+    from sim.tasks.tea.world import SkillResult
 
 CAMERA = "demo"
 NAMES = ("ana", "ben", "chen", "dara", "eli", "fay", "gus", "hana")
@@ -58,10 +68,19 @@ class TeaConfig:
     depth: bool = False
     rerun_parts: str | None = None  # folder for per-episode rerun part files, when --rerun is given
     subtasks: int = len(SUBTASKS)  # perform only the first N sub-tasks of each order (quick looks, tests)
+    grasp_slip: float = 0.0  # probability that a grasp slips (an injected fault, for tests)
 
 
 def _segment_agrees(segment: Segment, effect_time: float | None) -> bool:
     return effect_time is not None and segment.start_s <= effect_time <= segment.end_s + 1e-9
+
+
+def performed_segments(results: list[SkillResult], fps: float) -> list[Segment]:
+    """The segments of the sub-tasks that were performed: each skill that started, from its start to
+    its end or to where it failed. A skill that failed before it started (its result spans no time)
+    was not performed and has none."""
+    return [Segment.from_times(r.label, ACTORS[r.label], r.start_s, r.end_s, fps)
+            for r in results if r.end_s > r.start_s]
 
 
 @dataclass(frozen=True)
@@ -85,7 +104,10 @@ class TeaEpisode:
         rng = np.random.default_rng(behaviour_seq)
         person = self.demonstrators[index % len(self.demonstrators)]
         order = sample_order(rng, cfg.order)[: cfg.subtasks]
-        world = TeaWorld(np.random.default_rng(layout_seq), rng)
+        # The fault's seed is the episode's third child: the first two, and so the demonstration
+        # without faults, stay as they are.
+        faults = np.random.default_rng(seed_seq.spawn(1)[0]) if cfg.grasp_slip else None
+        world = TeaWorld(np.random.default_rng(layout_seq), rng, grasp_slip=cfg.grasp_slip, fault_rng=faults)
         initial_poses = world.object_poses()
         renderer = SceneRenderer(world.model, cfg.width, cfg.height, cfg.preset)
         recorder = None
@@ -112,7 +134,6 @@ class TeaEpisode:
                             recorder.pose_matrix(t, f"world/{side}_gripper/{kind}", pose[kind])
                 frames += 1
 
-        segments: list[Segment] = []
         results = []
         styles = []
         try:
@@ -132,7 +153,6 @@ class TeaEpisode:
                     if recorder is not None:
                         recorder.state(result.end_s, "subtask", "pause")
                         recorder.scalar(result.end_s, "tracking_error_mean_mm", result.tracking_error_mean_m * 1e3)
-                    segments.append(Segment.from_times(label, ACTORS[label], result.start_s, result.end_s, cfg.fps))
                     if not result.success:
                         break
                     world.idle(float(rng.uniform(*person.pause_s)), on_tick)
@@ -141,6 +161,7 @@ class TeaEpisode:
             if recorder is not None:
                 recorder.close()
 
+        segments = performed_segments(results, cfg.fps)
         state, timeline = world.task_state(), world.task_timeline()
         performed = [s.label for s in segments]
         effects_order = sorted((t, label) for label, t in timeline.items() if t is not None)
@@ -179,10 +200,14 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
                  width: int = 224, height: int = 224, order: str = "canonical", demonstrators: int = 4,
                  preset: str = "fast", depth: bool = False, rerun_path: str | Path | None = None,
                  subtasks: int = len(SUBTASKS), progress: bool = True,
-                 executor: Executor | None = None) -> list[dict[str, Any]]:
+                 executor: Executor | None = None, successful: bool = False,
+                 grasp_slip: float = 0.0) -> list[dict[str, Any]]:
     """Generate (or complete) a tea-making dataset at ``out``; returns every episode's meta.
 
-    The demonstrations run on ``executor`` (default: ``workers`` local processes)."""
+    The demonstrations run on ``executor`` (default: ``workers`` local processes). ``successful``:
+    ``episodes`` counts the successful demonstrations, and as many more are made as fail
+    (:func:`sim.dataset.generate`). ``grasp_slip`` injects failures (see the module docstring);
+    ``dataset.json`` records it when it is not 0."""
     from sim.rendering import check_size
     from sim.scenes import load_scene
 
@@ -192,24 +217,26 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
         raise UserError("--episodes, --demonstrators and --fps must be at least 1")
     if not 1 <= subtasks <= len(SUBTASKS):
         raise UserError(f"--subtasks must be between 1 and {len(SUBTASKS)}, got {subtasks}")
+    if not 0.0 <= grasp_slip <= 1.0:
+        raise UserError(f"grasp_slip must be in [0, 1], got {grasp_slip}")
     check_size(load_scene("tea").model, width, height)
     out = Path(out)
     people = Demonstrator.sample(demonstrators, np.random.default_rng(np.random.SeedSequence([seed, 0x7EA])))
     parts = out / ".rerun" if rerun_path else None
     config = TeaConfig(fps=fps, width=width, height=height, preset=preset, order=order, depth=depth,
-                       rerun_parts=str(parts) if parts else None, subtasks=subtasks)
+                       rerun_parts=str(parts) if parts else None, subtasks=subtasks, grasp_slip=grasp_slip)
     header = DatasetHeader(
         task="tea", labels=SUBTASKS, actors=ACTORS, fps=fps, width=width, height=height, cameras=(CAMERA,),
-        render_preset=preset, seed=seed, episodes=episodes,
+        render_preset=preset, seed=seed, episodes=episodes, successful=episodes if successful else None,
         extra={"order": order, "demonstrators": [asdict(p) for p in people], "depth": depth,
-               "subtasks": subtasks},
+               "subtasks": subtasks, **({"grasp_slip": grasp_slip} if grasp_slip else {})},
     )
     metas = generate(header, out, TeaEpisode(tuple(people), config, seed), workers=workers, progress=progress,
                      executor=executor)
     if rerun_path:
         from sim.recording import merge_parts
 
-        available = [parts / f"{i:06d}.rrd" for i in range(episodes) if (parts / f"{i:06d}.rrd").exists()]
+        available = [parts / f"{i:06d}.rrd" for i in range(len(metas)) if (parts / f"{i:06d}.rrd").exists()]
         merge_parts(available, rerun_path, "temporal-lfd", f"tea-dataset-{seed}", tea_blueprint())
     return metas
 

@@ -1,0 +1,1 @@
+"""The bc policy: its configuration and model."""

@@ -1,0 +1,1 @@
+"""The drqn policy: its configuration and model."""

@@ -1,0 +1,147 @@
+"""The feature state of the MSS paper's policies: next-sub-task decisions as the paper learns them (section III-B): states from the
+temporally grounded features of the video, the demonstrated next sub-task as the action.
+
+**The state of decision j** (choosing the sub-task of segment j) has two halves, each over the
+top-N features of a ranking, each feature's value over its threshold:
+
+- *recent*: the features of the last clip, each reduced to its maximum (the paper's state, section
+  III-C): the clip of ``clip_frames`` frames sampled evenly over the segment just done (for the
+  first decision, over the frames before the first segment: the table as it stands);
+- *history*: the element-wise maximum of the recent halves of every decision so far. The paper's
+  demonstrations all follow one order, so the last clip tells what comes next; ours may vary
+  (``--order varied``): after add_water, any of teabag, sugar and milk may follow, and only what
+  has been done tells which are left. A feature that fired in any earlier sub-task stays high in
+  the history, which carries that.
+- *seen* (ours): for each sub-task, the most the R-GCN's probability of it has reached over the
+  clips so far (each decision's clip after the first, classified from its ITR graph): what the video
+  has shown being done. The two feature halves alone do not tell which sub-tasks are still to do
+  once the effects look alike (a stirred cup beside one with sugar); the R-GCN's reading does.
+
+**Frame loss** (the paper's Table I): a fraction F of each segment's frames is removed before its
+clip is sampled, half from its start and half from its end (the paper: 20% of 64 frames is 12).
+
+**Accuracy**: correctly chosen next sub-tasks over sub-tasks executed (decisions), on the held-out
+demonstrators' episodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from formats.dataset import Episode
+from learning.perception.modeling_itr import FeatureModel, clip_indices, read_frames
+
+
+@dataclass
+class Decisions:
+    """Every decision of some episodes: the two state halves over all B features, and the action."""
+
+    recent: np.ndarray  # (n, B)
+    history: np.ndarray  # (n, B)
+    actions: np.ndarray  # (n,) index into the labels
+    episodes: np.ndarray  # (n,) the episode's index
+    seen: np.ndarray | None = None  # (n, labels); None: a state of the two feature halves only
+    recent_only: bool = False  # the paper's state alone (section III-C): the last clip's features
+
+    def states(self, features: Sequence[int]) -> np.ndarray:
+        features = list(features)
+        if self.recent_only:
+            return self.recent[:, features]
+        parts = [self.recent[:, features], self.history[:, features]]
+        return np.concatenate(parts + ([self.seen] if self.seen is not None else []), axis=1)
+
+    def of(self, episodes: Sequence[int]) -> "Decisions":
+        keep = np.isin(self.episodes, np.asarray(list(episodes)))
+        return Decisions(self.recent[keep], self.history[keep], self.actions[keep], self.episodes[keep],
+                         None if self.seen is None else self.seen[keep], self.recent_only)
+
+    def paper_state(self) -> "Decisions":
+        """The same decisions with the paper's state only (*recent*): what the features alone carry,
+        without the history and *seen* that tell what has been done."""
+        return Decisions(self.recent, self.history, self.actions, self.episodes, self.seen, True)
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+def trimmed(start: int, end: int, frame_loss: float) -> tuple[int, int]:
+    """``[start, end)`` less ``frame_loss`` of its frames, half from each end (at least one frame kept)."""
+    if not 0 <= frame_loss < 1:
+        raise ValueError(f"frame loss must be in [0, 1), got {frame_loss}")
+    cut = int(round((end - start) * frame_loss / 2))
+    start, end = start + cut, end - cut
+    return (start, end) if end > start else (start, start + 1)
+
+def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float = 0.0,
+                      frames: np.ndarray | None = None) -> Decisions:
+    """The decisions of one demonstration (see the module's docstring)."""
+    config = model.config
+    frames = read_frames(episode, config.image_size) if frames is None else frames
+    segments = sorted((s for s in episode.segments if s.label in model.labels), key=lambda s: s.start_frame)
+    recent, shown, actions = [], [], []
+    for j, segment in enumerate(segments):
+        if j == 0:
+            start, end = 0, max(1, min(segment.start_frame, len(frames)))
+        else:
+            previous = segments[j - 1]
+            start, end = trimmed(previous.start_frame, min(previous.end_frame, len(frames)), frame_loss)
+        features, probabilities = model.clip_state(frames[clip_indices(start, end, config.clip_frames)], frames[0])
+        recent.append(features)
+        # The first decision's clip is the table before anything was done: it shows no sub-task.
+        shown.append(probabilities if j else np.zeros_like(probabilities))
+        actions.append(model.labels.index(segment.label))
+    recent_array = np.array(recent).reshape(len(recent), config.bottleneck)
+    shown_array = np.array(shown).reshape(len(shown), len(model.labels))
+    history = np.maximum.accumulate(recent_array, axis=0) if len(recent) else recent_array
+    seen = np.maximum.accumulate(shown_array, axis=0) if len(shown) else shown_array
+    return Decisions(recent_array, history, np.array(actions, dtype=np.int64),
+                     np.full(len(actions), episode.index, dtype=np.int64), seen)
+
+def all_decisions(model: FeatureModel, episodes: Sequence[Episode], frame_loss: float = 0.0,
+                  progress: bool = False) -> Decisions:
+    from tqdm import tqdm
+
+    parts = [episode_decisions(model, e, frame_loss)
+             for e in tqdm(episodes, desc=f"decisions (frame loss {frame_loss:.0%})", unit="episode",
+                           disable=not progress)]
+    return Decisions(*(np.concatenate([getattr(p, name) for p in parts])
+                       for name in ("recent", "history", "actions", "episodes", "seen")))
+
+
+def accuracy(policy, decisions: Decisions, features: Sequence[int]) -> float:
+    """Correctly chosen next sub-tasks over decisions."""
+    if len(decisions) == 0:
+        raise ValueError("no decisions to score")
+    chosen = policy.probabilities(decisions.states(features)).argmax(axis=1)
+    return float((chosen == decisions.actions).mean())
+
+
+def demonstrated_precedence(episodes: Sequence[Episode], labels: Sequence[str]) -> np.ndarray:
+    """``before[a, b]``: sub-task a came before sub-task b in every one of ``episodes``."""
+    before = np.ones((len(labels), len(labels)), dtype=bool)
+    np.fill_diagonal(before, False)
+    for episode in episodes:
+        order = [labels.index(s.label) for s in sorted(episode.segments, key=lambda s: s.start_frame)
+                 if s.label in labels]
+        rank = {label: k for k, label in enumerate(order)}
+        for a in range(len(labels)):
+            for b in range(len(labels)):
+                if a != b and not (a in rank and b in rank and rank[a] < rank[b]):
+                    before[a, b] = False
+    return before
+
+def allowed_choices(decisions: Decisions, before: np.ndarray) -> np.ndarray:
+    """``(n, actions)``: which sub-tasks each decision could take by the demonstrated partial order:
+    not done yet, and every sub-task that preceded it in every demonstration done."""
+    allowed = np.zeros((len(decisions), len(before)), dtype=bool)
+    done: set[int] = set()
+    last_episode = None
+    for k, (episode, action) in enumerate(zip(decisions.episodes, decisions.actions)):
+        if episode != last_episode:
+            done, last_episode = set(), episode
+        for b in range(len(before)):
+            allowed[k, b] = b not in done and all(a in done for a in np.nonzero(before[:, b])[0])
+        done.add(int(action))
+    return allowed

@@ -1,0 +1,1 @@
+"""The gti policy: its configuration and model."""

@@ -1,0 +1,1 @@
+"""The itbn policy: its configuration and model."""

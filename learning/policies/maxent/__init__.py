@@ -1,0 +1,1 @@
+"""The maxent policy: its configuration and model."""

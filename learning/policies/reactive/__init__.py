@@ -1,0 +1,1 @@
+"""The reactive policy: its configuration and model."""
