@@ -67,14 +67,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Library parameters whose command-line option is not ``--`` + the parameter with dashes.
+OPTION_OF_PARAMETER = {"time_limit_s": "--time-limit", "model_dir": "--model", "data_dir": "--data",
+                       "out_dir": "--out", "observations": "--observations", "perception": "--perception"}
+
+
+def option_name(parameter: str) -> str:
+    """The ``tlfd`` option that sets a library function's ``parameter``."""
+    return OPTION_OF_PARAMETER.get(parameter, "--" + parameter.replace("_", "-"))
+
+
 def main(argv: list[str] | None = None) -> int:
+    from formats.errors import ParameterError
+
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except _user_errors() as exc:
         if os.environ.get("TLFD_DEBUG"):
             raise
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        text = exc.named(option_name(exc.parameter)) if isinstance(exc, ParameterError) else str(exc)
+        message = text.splitlines()[0] if text else type(exc).__name__
         print(f"tlfd: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

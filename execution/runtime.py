@@ -313,7 +313,8 @@ def run_episode(session: Session, policy: PretrainedPolicy, observer: ObserverSp
             min_overlap_s=policy.windows.min_overlap_frames / session.fps, rng=observer_rng,
             confusion=observer.confusion or {}, labelled_human_kinds=session.labelled_human_kinds,
             model=None if observer.model is None else Path(observer.model))
-        # Drawn only when frames are lost, so that a run without losses draws what it always drew.
+        # Drawn only when frames are lost, so that a run without losses leaves the observer's
+        # generator untouched: its draws are those of a loop that has no frame drop at all.
         drop = FrameDrop(observer.frame_drop, np.random.default_rng(observer_rng.integers(2 ** 63))) \
             if observer.frame_drop > 0 else None
         built = None if policy.inputs == "frames" else build_observer(observer.name, options)

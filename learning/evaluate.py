@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from formats.atomic import write_json_atomic
-from formats.errors import UserError
+from formats.errors import ParameterError, UserError
 from learning.dataset import Episode, load_dataset, split_key
 from learning.perception.confusion import confuser, load_confusion
 from learning.observations import OBSERVATION_CLASSES
@@ -110,7 +110,7 @@ def make_observer(mode: str, confusion: dict[str, dict[str, float]], rng: np.ran
     if mode == "oracle":
         return lambda true_class: true_class
     if mode != "noisy":
-        raise UserError(f"--observations must be one of {', '.join(OBSERVATION_MODES)}, got {mode!r}")
+        raise ParameterError("observations", f"must be one of {', '.join(OBSERVATION_MODES)}, got {mode!r}")
     return confuser(confusion, rng)
 
 
@@ -192,14 +192,13 @@ def select_episodes(training: dict[str, Any], episodes: Sequence[Episode], split
     if split == "all":
         return list(episodes)
     if split != "test":
-        raise UserError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
+        raise ParameterError("split", f"must be one of {', '.join(SPLITS)}, got {split!r}")
     held_out = set(training.get("test_groups", []))
     chosen = [e for e in episodes if split_key(e) in held_out]
     if not chosen:
-        raise UserError(
-            f"{data_dir}: no episode belongs to the model's held-out group(s) "
-            f"({', '.join(sorted(held_out)) or 'none recorded'}); pass --split all to evaluate every episode"
-        )
+        raise ParameterError(
+            "split", f"'test': no episode of {data_dir} belongs to the model's held-out group(s) "
+            f"({', '.join(sorted(held_out)) or 'none recorded'}); 'all' evaluates every episode")
     return chosen
 
 
@@ -255,7 +254,7 @@ def evaluate(model_dir: str | Path, data_dir: str | Path, observations: str = "o
     """
     model_dir, data_dir = Path(model_dir), Path(data_dir)
     if observations not in OBSERVATION_MODES:
-        raise UserError(f"--observations must be one of {', '.join(OBSERVATION_MODES)}, got {observations!r}")
+        raise ParameterError("observations", f"must be one of {', '.join(OBSERVATION_MODES)}, got {observations!r}")
     policy = make_policy(model_dir, inference=inference, action_end="reported")
     if task is not None and policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")

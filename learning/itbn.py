@@ -104,8 +104,8 @@ class Itbn:
         candidates = stats.candidate_edges()
         table, state_names = episode_table(episodes, stats, candidates, config.eps)
         # Structure from the demonstrations and as many null sessions: an event that occurs in
-        # every demonstration is a constant column, and BIC sees no dependence on a constant (the
-        # tea's seven sub-tasks gave no edges at all). Against sessions in which nothing happens,
+        # every demonstration is a constant column, and BIC sees no dependence on a constant (on
+        # the tea's seven sub-tasks alone it learns no edge at all). Against sessions in which nothing happens,
         # an edge x -> y pays for itself where y's presence and the relation node R(x,y) follow x,
         # i.e. where x is y's temporal reference; the candidates (above) already limit edges to
         # pairs that the demonstrations order. As many null sessions as demonstrations keeps that

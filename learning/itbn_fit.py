@@ -3,7 +3,7 @@ and the pgmpy network of saved tables.
 
 Kept apart from :mod:`learning.itbn` so that loading a model and answering its queries with
 compiled tables (:class:`~learning.itbn_inference.CompiledInference`) never imports pgmpy, whose
-import (it pulls in torch) costs every rollout worker about 3.5 s. Learning, and the ``pgmpy``
+import (it pulls in torch) costs every rollout worker seconds. Learning, and the ``pgmpy``
 inference backend, import this module.
 """
 

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from formats.errors import DatasetError, UserError
+from formats.errors import DatasetError, ParameterError, UserError
 from learning.dataset import load_dataset, split_groups, split_key
 from learning.policies.factory import DEFAULT_POLICY, policy_class
 from learning.policies.pretrained import TrainingData
@@ -73,7 +73,7 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     in place of the hand-set matrix. The held-out test groups are in neither.
     """
     if perception not in PERCEPTIONS:
-        raise UserError(f"--perception must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
+        raise ParameterError("perception", f"must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
     cls = policy_class(policy)
     if cls.needs_features and not features:
         raise UserError(f"the {policy} policy chooses from the video features: train them with it (features=True)")
@@ -116,7 +116,7 @@ def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config:
     from learning.perception.modeling_srl import train_perception
 
     if not hasattr(config, "observation_confusion"):
-        raise UserError("--perception srl needs a policy with observation probabilities (--policy itbn)")
+        raise ParameterError("perception", "srl needs a policy with observation probabilities (the itbn policy)")
     srl = perception_config or SrlConfig()
     keys = sorted({split_key(e) for e in data.train})
     fit_groups, validation_groups = split_groups(keys, srl.validation_fraction, srl.seed)
@@ -153,7 +153,7 @@ def _check_replaceable(out: Path) -> None:
         raise UserError(f"{out}: exists and is not a directory")
     if not (out / "config.json").is_file() and any(out.iterdir()):
         raise UserError(f"{out}: a non-empty folder that is not a model (no config.json); training replaces "
-                        "--out as a whole, so name a new or empty folder or an existing model")
+                        "the model folder as a whole, so name a new or empty folder or an existing model")
 
 
 def _replace_folder(new: Path, out: Path) -> None:

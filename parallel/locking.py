@@ -44,7 +44,7 @@ def output_lock(folder: str | Path) -> Iterator[Path]:
             handle.seek(0)
             holder = handle.read().strip() or "?"
             raise UserError(f"{folder}: another run (process {holder}) is writing into this folder; "
-                            "wait for it to end or choose another --out") from None
+                            "wait for it to end or choose another folder") from None
         handle.truncate(0)  # "a+" writes at the end whatever the position: empty it first
         handle.write(f"{os.getpid()}\n")
         handle.flush()

@@ -6,8 +6,8 @@ episode order, into the one ``.rrd`` the user asked for, with a blueprint.
 
 An :class:`EpisodeRecorder` keeps what it is given and writes it when it closes, one
 ``rr.send_columns`` call per entity and kind (rerun's columnar API for time series): one chunk
-each, where a ``rr.log`` per frame, pose and scalar made a chunk of its own for most of them (a
-one-episode tea rollout had 2,120 chunks where ``rerun rrd stats`` put the lower bound at 28).
+each, where a ``rr.log`` per frame, pose and scalar would make a chunk of its own for most of them,
+many times the lower bound that ``rerun rrd stats`` reports.
 Camera frames are JPEG-encoded as they come, so an episode's memory is its compressed frames.
 """
 

@@ -32,7 +32,7 @@ class RenderPreset:
     """How a frame is drawn.
 
     ``fast`` turns off shadow maps, reflections and multisampling: on a software OpenGL
-    renderer shadows cost about ten times the rest of a frame (see ``benchmarks/render_rate.py``).
+    renderer shadows cost many times the rest of a frame (``benchmarks/render_rate.py`` times both presets).
     """
 
     name: str

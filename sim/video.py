@@ -21,10 +21,10 @@ def _encoder_thread() -> ThreadPoolExecutor:
     """The process's one encoding thread, started by the first writer (before any depth is read).
 
     x264 runs there rather than on the thread that renders: after depth read-backs from the
-    software OpenGL renderer, identical frames encoded on the rendering thread came out as
-    different bytes from one run to the next (measured; RGB-only runs and runs with this thread
-    were byte-exact). A thread starts with the floating-point state of the thread that made it,
-    so it is made once, early, and shared.
+    software OpenGL renderer, identical frames encoded on the rendering thread can come out as
+    different bytes from one run to the next, while on a thread of their own they encode to the
+    same bytes. A thread starts with the floating-point state of the thread that made it, so it is
+    made once, early, and shared.
     """
     global _ENCODER
     if _ENCODER is None:

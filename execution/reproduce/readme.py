@@ -7,8 +7,10 @@
 in the page (the rest of the file is kept), and names the ``results.json`` it came from, relative to
 the page's folder; every cell is a string that ``results.json`` holds (``figure``,
 ``published_text``, ``ours_text``, ``difference_text``), so :func:`check_table` can verify that
-every number in the table appears in that file. A ``results.json`` whose code version is not the
-checkout's is refused: its numbers predate a change that could move them.
+every number in the table appears in that file, and :func:`stale_stages` that the code each of
+its figures' stages ran is still the checkout's (``results.json`` keeps every stage's code files
+and their hashes): a figure whose stage's code changed predates a change that could move it. Both
+run with ``--check``; a table is written only from a ``results.json`` with no stale stage.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from execution.reproduce.code import CodeSnapshot, snapshot
 from formats.atomic import write_text_atomic
 from formats.errors import UserError
 from formats.jsonfile import read_json_object
@@ -51,14 +54,36 @@ def results_table(results: dict[str, Any], source: str) -> str:
     return "\n".join(lines)
 
 
-def write_results_table(results_path: Path, page: Path = RESULTS_PAGE) -> Path:
-    """Replace what lies between the page's markers by the table of ``results_path``."""
-    from execution.reproduce.stages import code_version
+def stale_stages(results: dict[str, Any], source: Path, code: CodeSnapshot | None = None) -> list[str]:
+    """One line per stage of ``results``' figures whose code files differ from the checkout's (``code``,
+    default: read now), naming the files; for a ``results.json`` without per-stage code records, one
+    line when its code version is not the checkout's."""
+    code = code or snapshot()
+    if "code_files" not in results:
+        if results.get("code_version") == code.version:
+            return []
+        return [f"{source}: written by other code ({str(results.get('code_version'))[:12]}, this checkout "
+                f"{code.version[:12]}) and without per-stage code records: every figure may be stale "
+                "(run tlfd reproduce again)"]
+    recorded = results["code_files"]
+    problems = []
+    for name in sorted({f["stage"] for f in results["figures"]}):
+        files = results["stages"].get(name, {}).get("code_files", [])
+        changed = [path for path in files if code.files.get(path) != recorded.get(path)]
+        if changed:
+            shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more" if len(changed) > 4 else "")
+            problems.append(f"stage {name}: its code changed since {source} was written ({shown}); "
+                            "its figures may be stale (run tlfd reproduce again)")
+    return problems
 
+
+def write_results_table(results_path: Path, page: Path = RESULTS_PAGE, code: CodeSnapshot | None = None) -> Path:
+    """Replace what lies between the page's markers by the table of ``results_path`` (refused when a
+    stage of its figures ran other code than the checkout's)."""
     results = read_results(results_path)
-    if results.get("code_version") != code_version():
-        raise UserError(f"{results_path}: made by another code version than this checkout's; its numbers may "
-                        "predate a change that moves them (run tlfd reproduce again)")
+    stale = stale_stages(results, results_path, code)
+    if stale:
+        raise UserError(stale[0] + (f" (and {len(stale) - 1} more stage(s))" if len(stale) > 1 else ""))
     text = page.read_text()
     if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
         raise UserError(f"{page}: expected one {BEGIN} line before one {END} line")
@@ -68,21 +93,27 @@ def write_results_table(results_path: Path, page: Path = RESULTS_PAGE) -> Path:
     return write_text_atomic(page, f"{head}{BEGIN}\n{results_table(results, source)}\n{END}{tail}")
 
 
+def page_results(page: Path) -> tuple[Path | None, list[str], list[str]]:
+    """(the ``results.json`` the page's table names, the table's rows, problems finding them)."""
+    text = page.read_text()
+    if BEGIN not in text or END not in text:
+        return None, [], [f"{page}: no {BEGIN} ... {END} block"]
+    block = text.split(BEGIN, 1)[1].split(END, 1)[0].strip().splitlines()
+    if not block:
+        return None, [], []
+    source = SOURCE.match(block[0])
+    if source is None:
+        return None, [], [f"{page}: the table does not name its results.json"]
+    path = Path(source.group(1))
+    return (path if path.is_absolute() else page.parent / path), block, []
+
+
 def check_table(page: Path) -> list[str]:
     """Every number of each row of the page's table that its ``results.json`` does not hold for
     that figure, one problem a line (none: the table is the file's)."""
-    text = page.read_text()
-    if BEGIN not in text or END not in text:
-        return [f"{page}: no {BEGIN} ... {END} block"]
-    block = text.split(BEGIN, 1)[1].split(END, 1)[0].strip().splitlines()
-    if not block:
-        return []
-    source = SOURCE.match(block[0])
-    if source is None:
-        return [f"{page}: the table does not name its results.json"]
-    path = Path(source.group(1))
-    if not path.is_absolute():
-        path = page.parent / path
+    path, block, problems = page_results(page)
+    if path is None:
+        return problems
     results = read_results(path)
     figures = {f["id"]: f for f in results["figures"]}
     problems = []
@@ -110,7 +141,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.check is not None:
             problems = check_table(args.check)
-            print("\n".join(problems) or f"{args.check}: every number of the table is in its results.json")
+            path, _, _ = page_results(args.check)
+            if path is not None:
+                problems += stale_stages(read_results(path), path)
+            print("\n".join(problems) or f"{args.check}: every number of the table is in its results.json, "
+                  "and every stage behind them ran this checkout's code")
             return 1 if problems else 0
         if args.results is None:
             parser.error("give a RESULTS_JSON, or --check FILE")

@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from execution.reproduce.published import DRQN, MSS, PUBLISHED, TRLFD, response_id
-from execution.reproduce.stages import Stage, StageRecord, code_version, with_upstream
+from execution.reproduce.code import CodeSnapshot, snapshot
+from execution.reproduce.stages import Stage, StageRecord, with_upstream
 from formats.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
 
 RESULTS_FORMAT = "tlfd-reproduce-results"
@@ -321,9 +322,13 @@ FIGURES_BY_SECTION: dict[str, Callable[[dict[str, StageRecord]], list[dict[str, 
 
 def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: Sequence[str], counts: str,
             changed: dict[str, Any], wall_s: float, ran: Sequence[str], argv: Sequence[str],
-            code: str | None = None) -> dict[str, Any]:
+            code: CodeSnapshot | None = None) -> dict[str, Any]:
     """``results.json``: every figure that the finished stages of ``sections`` give (``stages``: those
-    sections' stages and their upstream ones), the stages, the machine and the run."""
+    sections' stages and their upstream ones), the stages (each with the code files it runs and their
+    hash), the machine and the run."""
+    code = code or snapshot()
+    runs = {s.name: s.run for s in stages}
+    stage_files = {name: code.stage_files(runs[name]) for name in records if name in runs}
     figures = [f for name, section in FIGURES_BY_SECTION.items() if name in sections for f in section(records)]
     for f in figures:
         for key in ("ours", "difference", "raw_limit", "ratio"):
@@ -331,11 +336,14 @@ def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: 
                 raise ValueError(f"figure {f['id']}: {key} is not a finite number ({f[key]})")
     return {
         "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "command": "tlfd reproduce " + " ".join(argv),
-        "code_version": code or code_version(),
+        "code_version": code.version,
         "counts": counts, "changed_counts": changed, "machine": machine(), "wall_s": wall_s,
         "stages_run": list(ran),
         "stages": {name: {"section": r.section, "key": r.key, "wall_s": r.wall_s, "command": r.command,
-                          "config": r.config, "seed": r.seed} for name, r in records.items()},
+                          "config": r.config, "seed": r.seed,
+                          "code": code.stage_version(runs[name]) if name in runs else None,
+                          "code_files": stage_files.get(name, [])} for name, r in records.items()},
+        "code_files": {path: code.files[path] for files in stage_files.values() for path in files},
         "sections": {name: {"paper": SECTION_PAPERS[name],
                             "complete": all(s.name in records for s in with_upstream(stages, [
                                 t.name for t in stages if t.section == name]))}

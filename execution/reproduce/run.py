@@ -9,7 +9,8 @@ from typing import Any
 
 from execution.reproduce.pipeline import FULL, SECTIONS, build_stages, stage_configs
 from execution.reproduce.report import collect, draw_plots, write_report, write_results
-from execution.reproduce.stages import check_config_overrides, code_version, run_stages, with_upstream
+from execution.reproduce.code import snapshot
+from execution.reproduce.stages import check_config_overrides, run_stages, with_upstream
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
 from parallel.executors import Executor, resolve_executor
@@ -58,7 +59,7 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
     chosen = with_upstream(stages, [s.name for s in stages if s.section in sections])
     counts = ("full" if not quick else "--quick") + (f", with --config {config_path}" if config_path else "")
     began = time.perf_counter()
-    code = code_version()  # once: an edit during the run does not mix two versions in one report
+    code = snapshot()  # once: an edit during the run does not mix two versions in one report
     with output_lock(out):
         records = run_stages(chosen, out, executor=executor, progress=progress, report=report, code=code)
         ran = [name for name, r in records.items() if r.ran]

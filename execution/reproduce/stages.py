@@ -1,8 +1,8 @@
 """The stage engine of ``tlfd reproduce``: stages cached by a hash of their inputs.
 
-A stage's key hashes the code version (the source files of ``sim``, ``learning``, ``execution``
-and ``formats``, read from disk, so an uncommitted change counts), its name, its config, its seed
-and its upstream stages' keys. A stage writes into ``OUT/stages/NAME/`` and, last and atomically,
+A stage's key hashes the code it runs (the project files its function reaches, read from disk, so
+an uncommitted change counts: :mod:`execution.reproduce.code`), its name, its config, its seed and
+its upstream stages' keys. A stage writes into ``OUT/stages/NAME/`` and, last and atomically,
 ``OUT/stages/NAME/stage.json`` (its key, results, wall time and command line). A stage whose
 ``stage.json`` holds the right key is not run again; any other (changed, never run, or interrupted
 before its ``stage.json``) is run again from an empty folder. Since every downstream key contains
@@ -22,6 +22,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from execution.reproduce.code import CodeSnapshot, snapshot
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
 from parallel.executors import Executor, LocalExecutor
@@ -29,25 +30,6 @@ from parallel.executors import Executor, LocalExecutor
 STAGE_FILE = "stage.json"
 STAGE_FORMAT = "tlfd-reproduce-stage"
 STAGE_VERSION = 1
-CODE_PACKAGES = ("sim", "learning", "execution", "formats", "parallel")
-# The files whose content makes the code version: the sources and the data the code reads (MJCF,
-# skills and motions as JSON); caches and compiled files are not code.
-CODE_SUFFIXES = (".py", ".xml", ".json")
-
-
-def code_version(root: Path | None = None) -> str:
-    """A SHA-256 over the relative path and bytes of every source file of the four packages."""
-    root = root or Path(__file__).resolve().parents[2]
-    digest = hashlib.sha256()
-    for package in CODE_PACKAGES:
-        for path in sorted((root / package).rglob("*")):
-            if path.suffix not in CODE_SUFFIXES or "__pycache__" in path.parts or not path.is_file():
-                continue
-            digest.update(str(path.relative_to(root)).encode() + b"\0")
-            digest.update(hashlib.sha256(path.read_bytes()).digest())
-    return digest.hexdigest()
-
-
 @dataclass(frozen=True)
 class StageContext:
     """What a stage's function gets: its name, its empty folder, config, seed, the executor its
@@ -94,7 +76,7 @@ class StageRecord:
 
 
 def stage_key(stage: Stage, code: str, upstream_keys: dict[str, str]) -> str:
-    """The hash of everything a stage's outputs depend on."""
+    """The hash of everything a stage's outputs depend on (``code``: the hash of the code it runs)."""
     payload = {"code": code, "name": stage.name, "config": stage.config, "seed": stage.seed,
                "upstream": {name: upstream_keys[name] for name in stage.upstream}}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
@@ -125,14 +107,14 @@ def with_upstream(stages: Sequence[Stage], names: Sequence[str]) -> list[Stage]:
 
 
 def run_stages(stages: Sequence[Stage], out: Path, executor: Executor | None = None, progress: bool = True,
-               report: Callable[[str], None] = print, code: str | None = None,
+               report: Callable[[str], None] = print, code: CodeSnapshot | None = None,
                cached_only: bool = False) -> dict[str, StageRecord]:
     """Run every stage of ``stages`` (upstream before downstream) whose ``stage.json`` is missing or
     holds another key; returns every stage's record. ``cached_only`` runs nothing and returns the
     records of the stages already finished with the right key. The stages' episodes, folds and sweep
     cells run on ``executor`` (default: here, one after another); the key holds no executor, since
     the results are the same on any."""
-    code = code or code_version()
+    code = code or snapshot()
     executor = executor or LocalExecutor(1)
     keys: dict[str, str] = {}
     records: dict[str, StageRecord] = {}
@@ -141,7 +123,7 @@ def run_stages(stages: Sequence[Stage], out: Path, executor: Executor | None = N
         missing = [u for u in stage.upstream if u not in keys]
         if missing:
             raise ValueError(f"stage {stage.name}: upstream {', '.join(missing)} not before it")
-        keys[stage.name] = stage_key(stage, code, keys)
+        keys[stage.name] = stage_key(stage, code.stage_version(stage.run), keys)
         folder = out / "stages" / stage.name
         previous = read_stage_file(folder)
         cached = previous is not None and previous.get("key") == keys[stage.name]
@@ -168,7 +150,8 @@ def run_stages(stages: Sequence[Stage], out: Path, executor: Executor | None = N
             results = stage.run(context)
             wall = time.perf_counter() - began
             record = {"format": STAGE_FORMAT, "version": STAGE_VERSION, "name": stage.name,
-                      "section": stage.section, "key": keys[stage.name], "code_version": code,
+                      "section": stage.section, "key": keys[stage.name],
+                      "code_version": code.stage_version(stage.run),
                       "config": stage.config, "seed": stage.seed, "upstream": list(stage.upstream),
                       "command": stage.command, "wall_s": wall, "finished_at": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                                             time.gmtime()),

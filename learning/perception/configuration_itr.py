@@ -2,9 +2,9 @@
 
 The paper fine-tuned an ImageNet VGG-16 on 224x224 frames, with a bottleneck from 2048 to 32
 features, Adam at 1e-3 for 50 epochs, and trained the R-GCN and the spatial linear model the same
-way. No pretrained weights can be fetched here and the machine is two CPU cores, so the backbone is
-a small CNN trained from scratch on 112x112 frames (the largest side the issue allows); the values
-that depart from the paper are marked "ours".
+way. Here no pretrained weights are fetched and training fits a two-core CPU, so the backbone is a
+small CNN trained from scratch on 112x112 frames (a quarter of the paper's pixels); the values that
+depart from the paper are marked "ours".
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ class ItrConfig(ConfigFile):
     epochs: int = 12  # ours (the paper: 50)
     frames_per_clip: int = 16
     batch_size: int = 64
-    # Augmentation (the issue): a random shift of up to crop_pixels (a crop of the frame padded by
-    # reflection) and colour jitter: brightness and contrast factors in [1 - j, 1 + j] (ours).
+    # Augmentation (ours): a random shift of up to crop_pixels (a crop of the frame padded by
+    # reflection) and colour jitter: brightness and contrast factors in [1 - j, 1 + j].
     crop_pixels: int = 8
     jitter: float = 0.2
     # Events: structuring elements of the closing and the opening, in frames (ours: 3 fills gaps of
@@ -62,8 +62,7 @@ class ItrConfig(ConfigFile):
     seed: int = 0
     # Torch threads for the backbone, and for the graph stages (the R-GCN, the spatial model, the
     # rankings). The graph stages' operations are small: two threads on a machine whose cores are
-    # busy spin against each other, measured 47x slower than one (0.07 s against 3.3 s for 64
-    # graphs) (ours).
+    # busy spin against each other and run many times slower than one (ours).
     threads: int = 2
     graph_threads: int = 1
 

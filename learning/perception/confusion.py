@@ -44,7 +44,7 @@ def load_confusion(path: Path | None) -> dict[str, dict[str, float]]:
     """The confusion matrix in ``path`` ({true: {observed: p}} over ROBOT, HUMAN, NULL), or the default."""
     if path is None:
         return paper_like_confusion()
-    matrix = read_json(path, UserError, hint="the confusion matrix of --confusion")
+    matrix = read_json(path, UserError, hint="a confusion matrix {true: {observed: p}}")
     try:
         return validate_confusion(matrix, str(path))
     except ValueError as exc:

@@ -490,10 +490,10 @@ class FeatureModel:
         shows being done (zeros when no feature fired, a graph without nodes).
 
         The R-GCN, not the backbone's frame-by-frame head, says what a clip shows: a frame of add_sugar
-        (the spoon over the cup) looks like one of stir, and the backbone's mean over a held-out
-        add_sugar clip gave stir 0.3 to 0.5; the graph of the whole clip, its events and their
-        intervals' relations, told the two apart on every held-out clip (``features.json``:
-        ``clip_accuracy``)."""
+        (the spoon over the cup) looks like one of stir, so the backbone's mean over an add_sugar
+        clip gives stir much of its weight; the graph of the whole clip, its events and their
+        intervals' relations, tells the two apart (``features.json``'s ``clip_accuracy`` holds both
+        networks' accuracies on the held-out clips)."""
         rows, _ = frame_outputs(self.backbone, frames, np.repeat(first_frame[None], len(frames), axis=0),
                                 self.config)
         graph = self.graph(rows)

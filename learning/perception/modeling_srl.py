@@ -85,7 +85,7 @@ class WindowSet:
     episodes: np.ndarray  # the episode index of each window
     # The audio network's target: the window's class, except that a human window of a response
     # nobody can hear (a gesture without speech) is NULL: sound cannot tell a silent wave from
-    # silence, and training the audio on those windows taught it to hedge on every quiet one.
+    # silence, and training the audio on those windows teaches it to hedge on every quiet one.
     audio_labels: np.ndarray | None = None
 
 

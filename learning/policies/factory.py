@@ -51,7 +51,7 @@ def model_type(model_dir: str | Path) -> str:
         raise ModelError(f"{model_dir}: no such model directory")
     path = model_dir / "config.json"
     config = read_json_object(path, ModelError, hint="train a model with `tlfd train`")
-    # Models saved before policies had types were all ITBN-RMs.
+    # A config.json without a type is an ITBN-RM's: the one policy whose models may lack the field.
     type_name = config.get("type", DEFAULT_POLICY)
     if not isinstance(type_name, str) or type_name not in POLICY_CLASSES:
         raise ModelError(f"{path}: field 'type' must be one of {', '.join(sorted(POLICY_CLASSES))}, got {type_name!r}")

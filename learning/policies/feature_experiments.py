@@ -13,9 +13,9 @@
 - **The paper's state** (``paper_state``: Fig. 4a, 4a by demonstrations and 4b again): the
   policies fitted on the last clip's features alone (section III-C). Our state adds *history* and
   *seen* (:mod:`learning.policies.feature_state`), and *seen* (the R-GCN's reading of the clips) tells what
-  has been done whatever the features: on canonical-order tea it gives 100% with 5 features of
-  either ranking and 3 demonstrations, which leaves the rankings nothing to differ on. With the
-  features alone, the ranking is what the policy sees;
+  has been done whatever the features: on canonical-order tea it saturates the accuracy with few
+  features of either ranking and few demonstrations, which leaves the rankings nothing to differ
+  on. With the features alone, the ranking is what the policy sees;
 - **Table I**: accuracy with 0 to 40% of each held-out segment's frames removed (half from its
   start, half from its end), top 30 temporal.
 
@@ -138,7 +138,8 @@ def run_sweep(train: Decisions, test: Decisions, train_ids: Sequence[int], ranki
 
     rng = np.random.default_rng(seed)
     counts = [n for n in FEATURE_COUNTS if n <= bottleneck]
-    # Every cell, keyed (figure, series, x, draw); the subsets drawn in the same order as ever.
+    # Every cell, keyed (figure, series, x, draw); the subsets drawn from ``rng`` one demonstration
+    # count after another, so that a seed always draws the same ones.
     cells: dict[tuple[str, str, str, int], tuple[Any, ...]] = {}
     for kind in rankings:
         for n in counts:

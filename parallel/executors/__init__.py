@@ -9,7 +9,7 @@ same bytes with either, on any number of workers: a job depends on its arguments
 
 from __future__ import annotations
 
-from formats.errors import UserError
+from formats.errors import ParameterError, UserError
 from parallel.executors.executor import Executor
 from parallel.executors.local_executor import LocalExecutor
 from parallel.executors.ray_executor import RayExecutor
@@ -25,17 +25,17 @@ def make_executor(name: str = "local", workers: int | None = None, address: str 
     ``workers`` defaults to 1 for the local pool, and to this machine's cores for a Ray started here.
     """
     if name not in EXECUTORS:
-        raise UserError(f"--executor must be one of {', '.join(EXECUTORS)}, got {name!r}")
+        raise ParameterError("executor", f"must be one of {', '.join(EXECUTORS)}, got {name!r}")
     if name == LocalExecutor.name:
         if address is not None:
-            raise UserError("--address names a Ray cluster; add --executor ray")
+            raise ParameterError("address", "names a Ray cluster: it goes with the ray executor")
         return LocalExecutor(1 if workers is None else workers)
     return RayExecutor(workers=workers, address=address)
 
 
 def resolve_executor(executor: Executor | None, workers: int) -> Executor:
-    """``executor``, or where there is none the local pool of ``workers`` processes (the functions that
-    take both, as ``sim.dataset.generate`` does, keep ``workers`` from before there were executors)."""
+    """``executor``, or where there is none the local pool of ``workers`` processes (for the functions
+    that take both, as ``sim.dataset.generate`` does: ``workers`` alone is the local pool's size)."""
     if executor is None:
         return LocalExecutor(workers)
     if workers != 1:

@@ -9,7 +9,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from formats.errors import UserError
+from formats.errors import ParameterError
 from parallel.executors.executor import Executor, K, T
 from parallel.executors.lifetime import die_with_parent
 
@@ -24,7 +24,7 @@ class LocalExecutor(Executor):
 
     def __post_init__(self) -> None:
         if self.workers < 1:
-            raise UserError(f"--workers must be at least 1, got {self.workers}")
+            raise ParameterError("workers", f"must be at least 1, got {self.workers}")
 
     def run_each(self, job: Callable[..., T], calls: Mapping[K, tuple[Any, ...]],
                  done: Callable[[K, T], None]) -> None:

@@ -5,7 +5,7 @@ ends with the process; with one (``ray://HEAD:10001``, or ``HEAD:6379`` from a n
 cluster), the jobs run on that cluster's nodes. A Ray this process started itself
 (``ray.init(...)``) is used as it is. A local Ray's raylet dies with the driver, and its workers
 with the raylet, at once (``kill -9`` included); a cluster ends a killed driver's tasks once it
-sees the driver gone (within a second, measured here with a driver that joined by address).
+sees the driver gone.
 
 Workers get the variables that choose MuJoCo's offscreen OpenGL (:data:`FORWARDED`) through the
 task's runtime environment, which Ray sets before the worker imports anything; where the driver has
@@ -26,7 +26,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, ClassVar
 
-from formats.errors import UserError
+from formats.errors import ParameterError
 from parallel.executors.executor import Executor, K, T
 from parallel.executors.lifetime import die_with_parent
 
@@ -52,9 +52,9 @@ class RayExecutor(Executor):
 
     def __post_init__(self) -> None:
         if self.workers is not None and self.workers < 1:
-            raise UserError(f"--workers must be at least 1, got {self.workers}")
+            raise ParameterError("workers", f"must be at least 1, got {self.workers}")
         if self.workers is not None and self.address is not None:
-            raise UserError("--workers sets the CPUs of a Ray started here; the cluster at --address has its own")
+            raise ParameterError("workers", "sets the CPUs of a Ray started here; the cluster at the address given has its own")
         import_ray()  # before any file is written: the missing extra is a one-line error
         if self.address is not None:
             _check_reachable(self.address)
@@ -91,7 +91,7 @@ class RayExecutor(Executor):
         try:
             ray.init(address=self.address, **quiet)
         except (ConnectionError, ValueError) as exc:
-            raise UserError(f"--address {self.address}: no Ray cluster to join there ({exc})") from None
+            raise ParameterError("address", f"{self.address}: no Ray cluster to join there ({exc})") from None
 
     def worker_environment(self) -> dict[str, str]:
         """The variables every worker starts with (see the module docstring)."""
@@ -106,11 +106,11 @@ def _check_reachable(address: str) -> None:
     waits minutes for a cluster that is not there."""
     host, _, port = address.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
-        raise UserError(f"--address must be HOST:PORT or ray://HOST:PORT, got {address!r}")
+        raise ParameterError("address", f"must be HOST:PORT or ray://HOST:PORT, got {address!r}")
     try:
         socket.create_connection((host, int(port)), timeout=PROBE_TIMEOUT_S).close()
     except OSError as exc:
-        raise UserError(f"--address {address}: no Ray cluster answers there ({exc.strerror or exc})") from None
+        raise ParameterError("address", f"{address}: no Ray cluster answers there ({exc.strerror or exc})") from None
 
 
 def import_ray() -> ModuleType:
@@ -118,7 +118,7 @@ def import_ray() -> ModuleType:
     try:
         import ray
     except ImportError:
-        raise UserError("--executor ray needs Ray, which is not installed: pip install 'temporal-lfd[ray]'") from None
+        raise ParameterError("executor", "ray needs Ray, which is not installed: pip install 'temporal-lfd[ray]'") from None
     return ray
 
 

@@ -92,7 +92,7 @@ def test_bad_numbers_name_their_option(trained, tmp_path, capsys, option, value,
 @pytest.mark.parametrize("options, expected", [
     (["--executor", "ray"], "tlfd: error: --executor ray needs Ray, which is not installed: "
                             "pip install 'temporal-lfd[ray]'"),
-    (["--address", "head:6379"], "tlfd: error: --address names a Ray cluster; add --executor ray"),
+    (["--address", "head:6379"], "tlfd: error: --address names a Ray cluster: it goes with the ray executor"),
 ])
 def test_executor_options_without_ray_are_one_line(trained, tmp_path, capsys, monkeypatch, command, options, expected):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if the extra were not installed: import ray fails

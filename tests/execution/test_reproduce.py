@@ -12,7 +12,10 @@ import pytest
 
 from execution.cli import main
 from execution.reproduce import readme
-from execution.reproduce.stages import STAGE_FILE, Stage, code_version, run_stages
+from execution.reproduce.code import code_version, snapshot
+from execution.reproduce.stages import STAGE_FILE, Stage, run_stages
+from formats.atomic import write_text_atomic
+from formats.errors import UserError
 
 # The speed section on a tiny greeting dataset: 6 sessions of 2 participants at 64x48, one
 # generated and one rolled-out episode for the rates, 0.5 s for each raw limit.
@@ -40,7 +43,7 @@ def _count_stage(context):
         (context.folder / "partial.txt").write_text("half")
         raise RuntimeError("interrupted")
     value = before + context.config["add"]
-    (context.folder / "value.txt").write_text(str(value))
+    write_text_atomic(context.folder / "value.txt", str(value))  # project code: the stages run formats.atomic
     return {"value": value}
 
 
@@ -60,9 +63,16 @@ def test_a_rerun_runs_no_stage_and_a_changed_config_reruns_that_stage_and_those_
     changed = run_stages(_chain({"a": 1, "b": 5, "c": 3}), tmp_path, progress=False, report=lambda line: None)
     assert {n: r.ran for n, r in changed.items()} == {"a": False, "b": True, "c": True}
     assert changed["c"].results == {"value": 9}
-    # Another code version is another key for every stage.
+    # A module the stages do not run changes no key; one they run is another key for every stage.
+    unrelated = snapshot()
+    unrelated.files["learning/policies/gti/modeling_gti.py"] = "0" * 64
+    same = run_stages(_chain({"a": 1, "b": 5, "c": 3}), tmp_path, progress=False, report=lambda line: None,
+                      code=unrelated)
+    assert not any(r.ran for r in same.values())
+    edited = snapshot()
+    edited.files["formats/atomic.py"] = "0" * 64
     other = run_stages(_chain({"a": 1, "b": 5, "c": 3}), tmp_path, progress=False, report=lambda line: None,
-                       code="another")
+                       code=edited)
     assert all(r.ran for r in other.values())
 
 
@@ -78,7 +88,7 @@ def test_an_interrupted_stage_is_run_again_from_an_empty_folder(tmp_path):
 
 
 def test_the_code_version_changes_with_any_source_file_committed_or_not(tmp_path):
-    for package in ("sim", "learning", "execution", "formats"):
+    for package in ("sim", "learning", "execution", "formats", "parallel"):
         (tmp_path / package).mkdir()
         (tmp_path / package / "m.py").write_text("x = 1\n")
     before = code_version(tmp_path)
@@ -162,6 +172,46 @@ def test_the_results_table_holds_only_numbers_of_the_results_json_it_names(speed
     cells[4] = " 99.9 typed in "
     page.write_text(text.replace(rows[0], "|".join(cells), 1))
     assert any("99.9" in problem for problem in readme.check_table(page))
+
+
+def test_check_names_the_stages_whose_code_changed_and_only_those(speed_run, tmp_path, capsys):
+    _, out, _ = speed_run
+    page = tmp_path / "results.md"
+    page.write_text(f"{readme.BEGIN}\n{readme.END}\n")
+    assert readme.main([str(out / "results.json"), "--out", str(page)]) == 0
+    assert readme.main(["--check", str(page)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert readme.stale_stages(results, out / "results.json") == []
+    # An edit to a file the loop benchmark's stage runs makes that stage's figures stale, not the others'.
+    edited = snapshot()
+    edited.files["benchmarks/loop_rate.py"] = "0" * 64
+    stale = readme.stale_stages(results, out / "results.json", edited)
+    assert len(stale) == 1 and stale[0].startswith("stage speed_loop:") and "benchmarks/loop_rate.py" in stale[0]
+    # A module a stage does not run changes none of its figures.
+    unrelated = snapshot()
+    runs = set(results["stages"]["speed_generation"]["code_files"])
+    elsewhere = next(path for path in sorted(unrelated.files) if path.endswith(".py") and path not in runs)
+    unrelated.files[elsewhere] = "0" * 64
+    assert not any(line.startswith("stage speed_generation") for line in readme.stale_stages(
+        results, out / "results.json", unrelated))
+    # A results.json of other code is refused when writing a table.
+    with pytest.raises(UserError, match="speed_loop"):
+        readme.write_results_table(out / "results.json", page, edited)
+
+
+def test_check_fails_on_a_results_json_of_other_code_without_stage_records(speed_run, tmp_path, capsys):
+    """A results.json from before per-stage code records (the committed full run's) is stale as a whole."""
+    _, out, _ = speed_run
+    old = json.loads((out / "results.json").read_text())
+    del old["code_files"]
+    old["code_version"] = "0" * 64
+    (tmp_path / "results.json").write_text(json.dumps(old))
+    page = tmp_path / "results.md"
+    page.write_text(f"{readme.BEGIN}\n{readme.results_table(old, 'results.json')}\n{readme.END}\n")
+    assert readme.check_table(page) == []  # its numbers are its own
+    capsys.readouterr()
+    assert readme.main(["--check", str(page)]) == 1
+    assert "without per-stage code records" in capsys.readouterr().out
 
 
 # Every section, tiny: a few sessions and demonstrations at 32-64 px, networks of a few units, one

@@ -38,7 +38,7 @@ def test_a_second_rollout_into_a_locked_folder_is_refused_in_one_line(model_dir,
         assert main(_argv(model_dir, tmp_path, 1)) == 2
     assert capsys.readouterr().err.splitlines() == [
         f"tlfd: error: {tmp_path}: another run (process {os.getpid()}) is writing into this folder; "
-        "wait for it to end or choose another --out"]
+        "wait for it to end or choose another folder"]
     assert not (tmp_path / "eval_info.json").exists()
 
 

@@ -115,7 +115,7 @@ def test_a_killed_two_worker_run_leaves_no_process_and_a_rerun_completes_it(tmp_
         second = subprocess.run(_argv(out, 1), capture_output=True, text=True, timeout=120)
         assert second.returncode == 2 and second.stderr.splitlines() == [
             f"tlfd: error: {out}: another run (process {run.pid}) is writing into this folder; "
-            "wait for it to end or choose another --out"]
+            "wait for it to end or choose another folder"]
         _wait(lambda: (episode_dir(out, 0) / "meta.json").exists() or (episode_dir(out, 1) / "meta.json").exists(),
               "a finished episode", run)
         assert len(live_processes(run.pid)) >= 3, "the run, its two workers (and the resource tracker)"

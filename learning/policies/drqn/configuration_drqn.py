@@ -2,7 +2,7 @@
 
 Defaults follow the DRQN paper (Clark-Turner and Begum, "Deep recurrent Q-learning of behavioral
 intervention delivery by a robot from demonstration data", RO-MAN 2017) where it says; the others
-are marked as ours, most of them set by what two CPU cores can train in the issue's budget.
+are marked as ours, most of them sized for training on two CPU cores.
 """
 
 from __future__ import annotations
@@ -31,15 +31,16 @@ class DrqnConfig(ConfigFile):
     lstm_units: int = 128
     lstm_layers: int = 2
     # The normalisations' initial gain: Cooijmans et al. start at 0.1 to keep the gates off
-    # saturation over long training; ours starts at 1, since 0.1 learned next to nothing in the
-    # few epochs two cores allow (measured on the synthetic test rule).
+    # saturation over long training; ours starts at 1, since from 0.1 the network learns next to
+    # nothing in the few epochs two cores allow.
     batch_norm_gain: float = 1.0
     # Q-learning (the paper): discount 0.9, Adam, mini-batches of 10 demonstrations.
     gamma: float = 0.9
-    learning_rate: float = 1e-3  # ours (the paper does not say; 1e-4 barely moved in the few updates we can afford)
+    learning_rate: float = 1e-3  # ours (the paper does not say; 1e-4 barely moves the weights in so few updates)
     batch_size: int = 10
-    # The paper trained 38 epochs; 11 folds of that do not fit the issue's 45 minutes on 2 cores,
-    # so ours is fewer (the epochs of every fold and of the model are the same).
+    # The paper trained 38 epochs; leave-one-participant-out trains one model per participant,
+    # which at 38 epochs each is too long for two cores, so ours is fewer (the epochs of every
+    # fold and of the model are the same).
     epochs: int = 4
     # The target network is copied from the online network every this many updates (ours: the
     # authors' code defined the copy but never ran it; about one sync per 20 states' worth of updates).
@@ -85,7 +86,7 @@ class DrqnConfig(ConfigFile):
     test_fraction: float = 0.25
     split_seed: int = 0
     seed: int = 0
-    # torch threads while training and deciding (ours: the machine has 2 cores).
+    # torch threads while training and deciding (ours: a two-core CPU).
     threads: int = 2
 
     def __post_init__(self) -> None:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from formats.atomic import write_json_atomic
-from formats.errors import DatasetError, UserError
+from formats.errors import DatasetError, ParameterError, UserError
 from parallel.executors import Executor, LocalExecutor
 from formats.jsonfile import read_json_object
 from learning.dataset import load_dataset, split_key
@@ -100,7 +100,7 @@ def leave_one_participant_out(model_dir: str | Path, data_dir: str | Path, folds
     if len(groups) < 2:
         raise DatasetError(f"{data_dir}: leave-one-participant-out needs at least 2 participants, got {len(groups)}")
     if folds is not None and folds < 1:
-        raise UserError(f"--folds must be at least 1, got {folds}")
+        raise ParameterError("folds", f"must be at least 1, got {folds}")
     chosen = groups[:folds] if folds is not None else groups
     out = Path(out_dir) if out_dir is not None else model_dir / "eval-loo"
     fingerprint = {"config": config.to_dict(), "dataset": str(data_dir.resolve()),
@@ -267,10 +267,10 @@ def held_out_decisions(model_dir: str | Path, data_dir: str | Path, split: str =
         held_out = set(model.training.get("test_groups", []))
         episodes = [e for e in episodes if split_key(e) in held_out]
         if not episodes:
-            raise UserError(f"{data_dir}: no episode belongs to the model's held-out group(s) "
-                            f"({', '.join(sorted(held_out)) or 'none recorded'}); pass --split all")
+            raise ParameterError("split", f"'test': no episode of {data_dir} belongs to the model's held-out "
+                                 f"group(s) ({', '.join(sorted(held_out)) or 'none recorded'}); 'all' takes every episode")
     elif split != "all":
-        raise UserError(f"--split must be 'test' or 'all', got {split!r}")
+        raise ParameterError("split", f"must be 'test' or 'all', got {split!r}")
     windows = dataset_windows(episodes, dataset.fps, model.config)
     metrics = {"task": model.task, "model": str(model_dir), "data": str(data_dir), "split": split,
                **score_decisions(model.network, windows, model.max_prompts)}

@@ -273,8 +273,8 @@ def population_statistics(network, windows: Sequence[ListeningWindow], batch_siz
 
     The moving averages kept while training are no substitute: the LSTM's normalisations are
     called once per time step, so with torch's momentum of 0.1 they remember the last two
-    mini-batches' last steps, under weights that have moved since; on a small dataset they made a
-    network whose training-mode choices were 80% right choose reward everywhere."""
+    mini-batches' last steps, under weights that have moved since, and on a small dataset they can
+    make a network that chooses well in training mode choose reward everywhere."""
     import torch
 
     norms = [m for m in network.modules() if isinstance(m, torch.nn.BatchNorm1d)]
@@ -563,7 +563,7 @@ class DrqnPolicy(Policy):
         if (width, height) != tuple(self.model.frame_size):
             w, h = self.model.frame_size
             raise UserError(f"the DRQN learned from {w}x{h} frames, the loop films {width}x{height}: "
-                            f"roll out with --width {w} --height {h}")
+                            f"film at {w}x{h}")
         self._keep_audio(perception)
         config, fps = self.config, self.config.fps
         import torch

@@ -34,10 +34,10 @@ the training demonstrations. When the frames since the policy's last decision sp
 done: its frames are set aside, the memory (*history*, *seen*) stays as it was before it, and the
 policy decides again from the state it decided on last time. That state is unchanged, so it
 chooses the same sub-task again: it retries. The span is measured on the camera's frame times from
-the policy's own decision times; the loop asks for a decision only while the robot is idle (as it
-always has), so the span is the attempt's, with up to a second of waiting. An attempt that fails
-late, after most of its duration, is not caught this way. A model trained before ``durations_s``
-existed takes every attempt as done.
+the policy's own decision times; the loop asks for a decision only while the robot is idle, so
+the span is the attempt's, with up to a second of waiting. An attempt that fails late, after most
+of its duration, is not caught this way. A ``model.json`` without ``durations_s`` takes every
+attempt as done.
 
 On disk (``tlfd train tea --features [--policy maxent]``): ``config.json`` (``"type": "maxent"``,
 :class:`~learning.policies.maxent.configuration_maxent.MaxEntConfig`), ``model.json`` (the terminal

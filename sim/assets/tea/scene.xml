@@ -28,8 +28,8 @@
 
   The grasp welds (grasp_<arm>_<body>, one per gripper and graspable body, all off) are added by
   sim.tasks.tea.scene after this file is loaded: MuJoCo merges an attached model's equalities after
-  the file's own, and the welds must come after the robot's finger couplings to keep the order
-  (and so the solver's results) of the composed model the code used to build.
+  the file's own, and the welds must come after the robot's finger couplings: the equalities'
+  order is part of the composed model, and the solver's results depend on it.
 
   Sizes chosen for the skills (sim/tasks/tea/skills): the cup is 80 mm inside so the teabag
   (58 x 46 mm) drops in and the spoon's head (52 mm) stirs; its handle faces +y, the left hand,

@@ -18,8 +18,8 @@ import numpy as np
 
 
 def lfilter(b, a, x):
-    """scipy.signal.lfilter, imported on first use: scipy.signal costs about a second to import,
-    and every ``tlfd`` command would pay it through the task registry."""
+    """scipy.signal.lfilter, imported on first use: scipy.signal is slow to import, and every
+    ``tlfd`` command would pay for it through the task registry."""
     from scipy.signal import lfilter as scipy_lfilter
 
     return scipy_lfilter(b, a, x)

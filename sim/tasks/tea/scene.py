@@ -15,9 +15,9 @@ have closed on it), :func:`release_grasp` switches it off. While the weld holds,
 contacts with the fingers are off (the weld is the grip, the way a firm human grip does not
 slip) and every other contact of it stays: every collision geom but the fingers' carries a
 second contact bit, :data:`HELD_CONTACT_BIT`, and a held body keeps that bit alone. The
-fingers' contacts with a welded body only fought the weld: in pouring water, with both hands
-holding, they doubled the constraint rows and made each physics step 1.7 times as costly as
-with the hands empty (``benchmarks/profile_tea.py``); without them it is about 1.1 times.
+fingers' contacts with a welded body would only fight the weld: with both hands holding (in
+pouring water) they would double the constraint rows and make each physics step much costlier
+than with the hands empty (``benchmarks/profile_tea.py`` profiles the steps).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ and velocity limits and a :class:`mink.CollisionAvoidanceLimit` between the arms
 table top; the joint angles it integrates are the position servos' commands.
 
 IK runs on a model of the robot and the table top alone (18 DoF instead of the scene's 55): the
-free objects have no place in the arm's QP, and the solve is about twice as fast without them.
+free objects have no place in the arm's QP, and each solve is cheaper without them.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class TrackerConfig:
 
     position_cost: float = 1.0
     orientation_cost: float = 0.5
-    posture_cost: float = 1e-3  # MEASURED.md: 1e-2 pinned to home stalls at 1-2 mm
+    posture_cost: float = 1e-3  # at 1e-2 the pull to home stalls the tool short of its target
     joint_target_cost: float = 1.0  # an arm moving in joint space (back to rest): its posture weight
     joint_speed: float = 2.5  # rad/s for every arm joint (the real YuMi's are 3-6 rad/s)
     damping: float = 1e-5
@@ -83,10 +83,10 @@ def solve_ik(configuration: mink.Configuration, tasks: list, dt: float, solver: 
 
     The QP is mink's own (``mink.build_ik``), and DAQP gets it exactly as qpsolvers' wrapper passes
     it (inequalities ``G dq <= h`` and lower bounds of -1e30), so the answer is the same to the bit.
-    What is left out costs a tenth of each solve at 50 solves a second: qpsolvers' checks of the
-    problem and its result objects, and ``Configuration.check_limits``, whose only effect is a log
-    line (the QP's ``ConfigurationLimit`` keeps the joints within their ranges). Other solvers go
-    through ``mink.solve_ik``.
+    What is left out is overhead paid at 50 solves a second: qpsolvers' checks of the problem and
+    its result objects, and ``Configuration.check_limits``, whose only effect is a log line (the
+    QP's ``ConfigurationLimit`` keeps the joints within their ranges). Other solvers go through
+    ``mink.solve_ik``.
     """
     if solver != "daqp":
         return mink.solve_ik(configuration, tasks, dt, solver, damping=damping, limits=limits)
@@ -204,7 +204,7 @@ class DualArmTracker:
 
         A move back to rest is a joint-space move: the tool's rest pose alone can leave a long
         manipulation's posture stuck (after pouring milk near the robot's centre the left elbow
-        sat at its joint limit, 2 cm short of the rest pose, with no Cartesian way round). The
+        can sit at its joint limit, short of the rest pose, with no Cartesian way round). The
         caller sets the tool target to :meth:`pose_at` of the same angles, so the two tasks agree
         and every limit of the QP (speeds, collisions) still holds.
         """
@@ -297,7 +297,7 @@ class DualArmTracker:
         ``waypoints`` poses of the SE(3) interpolation (``waypoint_iterations`` IK steps each),
         then converges on the target with up to ``iterations`` steps. Jumping straight to a
         distant target instead can leave the static IK at a joint limit the smooth motion never
-        meets (a pour pose back to the pitcher's place reported 11 cm out of reach).
+        meets, and report a reachable pose (a pour pose back to the pitcher's place) out of reach.
 
         Returns (position m, rotation rad) errors at each target; the commanded configuration is
         left as it was.
