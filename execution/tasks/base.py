@@ -103,7 +103,9 @@ class TaskRuntime(ABC):
     env_max_episode_steps: int | None = None
 
     # -- tlfd demo -------------------------------------------------------------------------------
-    def demo(self, out: Path, seed: int, workers: int, rollouts: int,
-             report: Callable[[str], None]) -> dict[str, Any]:
-        """The task's part of ``tlfd demo``: generate, train, evaluate, roll out; returns its figures."""
+    def demo(self, out: Path, seed: int, workers: int, rollouts: int, report: Callable[[str], None],
+             sees: bool = True) -> dict[str, Any]:
+        """The task's part of ``tlfd demo``: generate, train, evaluate, roll out; returns its figures.
+        ``sees``: the policy perceives from the rendered camera (with the oracle beside it as the
+        yardstick); otherwise the quick path, the oracle only."""
         return {}

@@ -369,24 +369,35 @@ class GreetingRuntime(TaskRuntime):
     def report(self, info: dict[str, Any], report: Callable[[str], None]) -> None:
         report("Table I, accuracy by response:\n" + format_table_i(info["table_i"]))
 
-    def demo(self, out: Path, seed: int, workers: int, rollouts: int,
-             report: Callable[[str], None]) -> dict[str, Any]:
+    def demo(self, out: Path, seed: int, workers: int, rollouts: int, report: Callable[[str], None],
+             sees: bool = True) -> dict[str, Any]:
+        """Sessions with sound; the ITBN-RM and (``sees``) TR-LfD's window classifiers trained from
+        them; rollouts with the learned observer, and with the oracle beside them as the yardstick."""
         from execution.rollout import rollout
         from learning.evaluate import evaluate
+        from learning.perception.configuration_srl import SrlConfig
         from learning.train import train_model
         from sim.tasks.greeting.dataset import generate_greeting
 
-        sessions = 12
-        report(f"greeting: generating {sessions} sessions with 3 participants")
-        generate_greeting(out / "data" / "greeting", sessions, participants=3, seed=seed, workers=workers,
-                          width=160, height=120)
-        model = train_model("greeting", out / "data" / "greeting", out / "models" / "greeting", report=report)
-        metrics = evaluate(model, out / "data" / "greeting", observations="noisy", seed=seed, report=report)
-        info = rollout("greeting", model, rollouts * 2, out / "rollouts" / "greeting", seed=seed, workers=workers,
-                       rerun_path=out / "greeting_rollouts.rrd", video=True, width=160, height=120, report=report)
-        return {"evaluate_session_accuracy": metrics["session_accuracy"],
-                "rollout_pc_success": info["aggregated"]["pc_success"],
-                "recording": str(out / "greeting_rollouts.rrd"), "videos": str(out / "rollouts" / "greeting" / "videos")}
+        sessions, participants = 12, 3
+        report(f"greeting: generating {sessions} sessions with {participants} participants")
+        data = out / "data" / "greeting"
+        generate_greeting(data, sessions, participants=participants, seed=seed, workers=workers, width=160, height=120)
+        model = train_model("greeting", data, out / "models" / "greeting", report=report,
+                            perception="srl" if sees else "none",
+                            perception_config=SrlConfig(epochs=3, patience=2) if sees else None)
+        metrics = evaluate(model, data, observations="noisy", seed=seed, report=report)
+        figures: dict[str, Any] = {"evaluate_session_accuracy": metrics["session_accuracy"]}
+        observers = ("learned", "oracle") if sees else ("oracle",)
+        for observer in observers:
+            shown = observer == observers[0]  # the first is recorded and filmed
+            info = rollout("greeting", model, rollouts * 2, out / "rollouts" / f"greeting_{observer}", seed=seed,
+                           workers=workers, observer=observer, rerun_path=out / "greeting_rollouts.rrd" if shown else None,
+                           video=shown, width=160, height=120, report=report)
+            figures[f"rollout_pc_success_{observer}"] = info["aggregated"]["pc_success"]
+        figures["recording"] = str(out / "greeting_rollouts.rrd")
+        figures["videos"] = str(out / "rollouts" / f"greeting_{observers[0]}" / "videos")
+        return figures
 
 
 TASK = GreetingRuntime()

@@ -334,21 +334,38 @@ class TeaRuntime(TaskRuntime):
 
         return [rrb.Spatial3DView(origin=f"{root}/world", name="gripper target vs actual")]
 
-    def demo(self, out: Path, seed: int, workers: int, rollouts: int,
-             report: Callable[[str], None]) -> dict[str, Any]:
+    def demo(self, out: Path, seed: int, workers: int, rollouts: int, report: Callable[[str], None],
+             sees: bool = True) -> dict[str, Any]:
+        """Demonstrations in the canonical order; (``sees``) the MSS features and the max-entropy policy
+        learned from their video, rolled out watching the camera; the ITBN-RM on the oracle observer
+        beside it as the yardstick."""
         from execution.rollout import rollout
+        from learning.perception.configuration_itr import ItrConfig
         from learning.train import train_model
         from sim.tasks.tea.dataset import generate_tea
 
-        demonstrations = 3
+        demonstrations, size = (6, 64) if sees else (3, 96)
         report(f"tea: generating {demonstrations} demonstrations (about 2 simulated minutes each)")
-        generate_tea(out / "data" / "tea", demonstrations, seed=seed, workers=workers, width=96, height=96,
-                     order="varied")
-        model = train_model("tea", out / "data" / "tea", out / "models" / "tea", report=report)
-        info = rollout("tea", model, max(1, rollouts // 2), out / "rollouts" / "tea", seed=seed, workers=workers,
-                       rerun_path=out / "tea_rollout.rrd", video=True, width=96, height=96, report=report)
-        return {"rollout_pc_success": info["aggregated"]["pc_success"],
-                "recording": str(out / "tea_rollout.rrd"), "videos": str(out / "rollouts" / "tea" / "videos")}
+        data = out / "data" / "tea"
+        generate_tea(data, demonstrations, seed=seed, workers=workers, width=size, height=size,
+                     demonstrators=3)
+        figures: dict[str, Any] = {}
+        episodes = max(1, rollouts // 2)
+        if sees:
+            features = ItrConfig(image_size=size, epochs=4, gcn_epochs=20, spatial_epochs=20)
+            seeing = train_model("tea", data, out / "models" / "tea_maxent", report=report, policy="maxent",
+                                 features=True, features_config=features)
+            info = rollout("tea", seeing, episodes, out / "rollouts" / "tea_learned", seed=seed, workers=workers,
+                           observer="learned", rerun_path=out / "tea_rollout.rrd", video=True, report=report)
+            figures["rollout_pc_success_learned"] = info["aggregated"]["pc_success"]
+        model = train_model("tea", data, out / "models" / "tea", report=report)
+        info = rollout("tea", model, episodes, out / "rollouts" / "tea_oracle", seed=seed, workers=workers,
+                       rerun_path=None if sees else out / "tea_rollout.rrd", video=not sees, width=size, height=size,
+                       report=report)
+        figures["rollout_pc_success_oracle"] = info["aggregated"]["pc_success"]
+        figures["recording"] = str(out / "tea_rollout.rrd")
+        figures["videos"] = str(out / "rollouts" / ("tea_learned" if sees else "tea_oracle") / "videos")
+        return figures
 
 
 TASK = TeaRuntime()

@@ -96,21 +96,25 @@ def test_folds_without_loo_and_loo_of_an_itbn_are_one_line_errors(tmp_path, caps
     assert code == 2 and last_line_is_the_error(capsys, "--policy drqn")
 
 
-# Measured with this test's setup (40 sessions of 5 participants at 64x48, 8 epochs; the first
-# participant held out, 17-20 decision points) on dataset seeds 5, 6 and 7: 75.0%, 84.2% and 52.9%
-# against 37.5%, 37.7% and 37.3% random, margins of 0.38, 0.47 and 0.16 (seed 9: 68.4% against 37.7%);
-# about 4.5 minutes each on 2 cores shared with other jobs. Half the smallest. (With 24 sessions of 3 participants the held-out
-# one was beaten on 4 of 5 seeds and not on the fifth, 36.4% against 38.6%: two participants to
-# learn from are too few.)
+# The margin comes from other seeds than the test's: with this test's setup (40 sessions of 5
+# participants at 64x48, 8 epochs; the first participant held out, 17-20 decision points), dataset
+# seeds 5, 6, 7 and 9 gave 75.0%, 84.2%, 52.9% and 68.4% against 37.5%, 37.7%, 37.3% and 37.7%
+# random: margins of 0.38, 0.47, 0.16 and 0.31. Half the smallest. The test runs on seed 11, which
+# no measurement used. (With 24 sessions of 3 participants the held-out one was beaten on 4 of 5
+# seeds and not on the fifth, 36.4% against 38.6%: two participants to learn from are too few.)
 MARGIN = 0.08
+TEST_SEED = 11
 
 
 @pytest.mark.slow
 def test_the_drqn_beats_the_random_policy_on_a_held_out_participant(tmp_path):
+    """What it measures: the DRQN, trained on four participants' sessions, chooses the demonstrator's
+    next action at more of the fifth participant's decision points than the random policy over the
+    same allowed actions, by at least MARGIN (learning happened, not the paper's accuracy)."""
     from learning.policies.drqn.loo import leave_one_participant_out
 
     data = tmp_path / "data"
-    generate_greeting(data, 40, participants=5, seed=5, width=64, height=48, max_prompts=2, depth=True,
+    generate_greeting(data, 40, participants=5, seed=TEST_SEED, width=64, height=48, max_prompts=2, depth=True,
                       workers=2, progress=False)
     untrained_model(tmp_path / "m", max_prompts=2)
     # The LOO trains with the paper's network; one torch thread, as measured.
