@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import unittest
 
-import dm_env
 import numpy as np
 from dm_env import test_utils
 
