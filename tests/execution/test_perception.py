@@ -17,27 +17,33 @@ from sim.tasks.greeting.dataset import generate_greeting
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("perception")
-    generate_greeting(root / "data", episodes=9, participants=3, seed=21, width=96, height=72, workers=2,
+    generate_greeting(root / "data", episodes=12, participants=4, seed=21, width=96, height=72, workers=2,
                       progress=False)
     dataset = load_dataset(root / "data", "greeting")
-    train = [e for e in dataset.episodes if e.group in ("p00", "p01")]
-    held_out = [e for e in dataset.episodes if e.group == "p02"]
+    fit = [e for e in dataset.episodes if e.group in ("p00", "p01")]
+    validation = [e for e in dataset.episodes if e.group == "p02"]  # early stopping and the fusion's choice
+    held_out = [e for e in dataset.episodes if e.group == "p03"]  # seen by nothing in training
     config = SrlConfig(epochs=5, patience=5)
-    perception = train_perception(train, held_out, dataset.fps, config)
+    perception = train_perception(fit, validation, dataset.fps, config)
     folder = perception.save(root / "perception")
     return dataset, perception, folder, held_out
 
 
-def test_the_classifiers_beat_the_majority_class_on_a_held_out_participant(trained):
+# Chosen from other seeds than the test's (21): with this fixture's setup (12 sessions of 4
+# participants at 96x72; fitted on two, validated on the third, scored on the fourth), dataset seeds
+# 22, 23 and 24 gave a balanced accuracy of 0.685, 0.505 and 0.499 (chance 1/3), and an accuracy of
+# 0.706, 0.576 and 0.487 against majority shares of 0.529, 0.515 and 0.500: two participants of three
+# sessions each are too few to beat the majority class on a participant nobody looked at, so only
+# the balanced accuracy is asserted, halfway between chance and the lowest measured.
+BALANCED_FLOOR = (1 / 3 + 0.499) / 2
+
+
+def test_the_classifiers_beat_chance_on_a_participant_unseen_in_training_and_selection(trained):
     dataset, perception, _, held_out = trained
     windows = concatenate([episode_windows(e, dataset.fps, perception.config) for e in held_out])
     fused = perception.fuse(*perception.probabilities(windows.flow, windows.spectrogram))
-    majority = np.bincount(windows.labels, minlength=3).max() / len(windows.labels)
     balanced = np.mean([np.mean(fused[windows.labels == k] == k) for k in range(3) if np.any(windows.labels == k)])
-    # Measured on this fixture: accuracy 0.85-0.9 against a majority share of about 0.45, and a
-    # balanced accuracy of about 0.8 (chance: 1/3).
-    assert np.mean(fused == windows.labels) > majority + 0.15
-    assert balanced > 0.55
+    assert balanced > BALANCED_FLOOR
 
 
 def test_a_checkpoint_round_trips(trained):
