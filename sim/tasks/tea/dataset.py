@@ -25,7 +25,7 @@ import numpy as np
 
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
-from formats.errors import UserError
+from formats.errors import ParameterError, UserError
 from parallel.executors import Executor
 from sim.dataset import generate
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
@@ -218,7 +218,7 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
     if not 1 <= subtasks <= len(SUBTASKS):
         raise UserError(f"--subtasks must be between 1 and {len(SUBTASKS)}, got {subtasks}")
     if not 0.0 <= grasp_slip <= 1.0:
-        raise UserError(f"grasp_slip must be in [0, 1], got {grasp_slip}")
+        raise ParameterError("grasp_slip", f"must be in [0, 1], got {grasp_slip}")
     check_size(load_scene("tea").model, width, height)
     out = Path(out)
     people = Demonstrator.sample(demonstrators, np.random.default_rng(np.random.SeedSequence([seed, 0x7EA])))
