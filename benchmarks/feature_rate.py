@@ -72,7 +72,7 @@ def main() -> None:
     model = FeatureModel.load(args.model / "features")
     config = model.config
     if args.data is not None:
-        from learning.dataset import load_dataset
+        from learning.demonstrations import load_dataset
 
         dataset = load_dataset(args.data, "tea")
         parts = []

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.evaluate import make_observer, replay_session, select_episodes
 from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel
 from learning.train import train_model

@@ -25,7 +25,7 @@ import numpy as np
 
 
 def profile_generation(subtasks: int, width: int, height: int) -> cProfile.Profile:
-    from sim.dataset import episode_seeds
+    from sim.generation import episode_seeds
     from sim.tasks.tea.dataset import Demonstrator, TeaConfig, TeaEpisode
     import sim.rendering, sim.tasks.tea.world, sim.video  # noqa: F401, E401  (imported outside the profile)
 

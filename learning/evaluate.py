@@ -37,7 +37,7 @@ import numpy as np
 
 from formats.atomic import write_json_atomic
 from formats.errors import ParameterError, UserError
-from learning.dataset import Episode, load_dataset, split_key
+from learning.demonstrations import Episode, load_dataset, split_key
 from learning.perception.confusion import confuser, load_confusion
 from learning.observations import OBSERVATION_CLASSES
 from learning.perception.labels import window_class

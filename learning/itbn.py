@@ -40,7 +40,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from learning.dataset import Episode
+from learning.demonstrations import Episode
 from learning.errors import ModelError
 from learning.intervals import RELATIONS
 from learning.itbn_tables import (ItbnSettings, Table, TemporalStatistics, check_itbn_json, episode_table,

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from learning.dataset import Episode, episode_events, event_label
+from learning.demonstrations import Episode, episode_events, event_label
 from learning.intervals import RELATIONS, STARTS_NO_LATER, is_consistent, relation
 
 if TYPE_CHECKING:  # pandas is imported where tables are made: loading a model needs none

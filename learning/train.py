@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from formats.errors import DatasetError, ParameterError, UserError
-from learning.dataset import load_dataset, split_groups, split_key
+from learning.demonstrations import load_dataset, split_groups, split_key
 from learning.policies.factory import DEFAULT_POLICY, policy_class
 from learning.policies.pretrained import TrainingData
 

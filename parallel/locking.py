@@ -1,6 +1,6 @@
 """Runs that survive being killed: one run per output folder, and no worker outliving its run.
 
-Dataset generation (``sim.dataset.generate``) and rollouts (``execution.rollout.rollout``) both:
+Dataset generation (``sim.generation.generate``) and rollouts (``execution.rollout.rollout``) both:
 
 - hold :func:`output_lock` on their output folder for the whole run: ``fcntl.flock`` on
   ``OUT/.lock``, which the kernel releases when the process dies, however it dies (``kill -9``

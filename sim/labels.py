@@ -118,8 +118,9 @@ def export_trlfd(root: str | Path) -> list[Path]:
     root = Path(root)
     header = _dataset(root)
     episodes = sorted(p for p in (root / "episodes").iterdir() if p.is_dir() and not p.name.startswith("."))
-    texts = [(ep / TRLFD_FILE, to_trlfd([s.to_json() for s in read_segments(ep / "segments.json", header)]))
-             for ep in episodes]
+    texts = [(ep / TRLFD_FILE, to_trlfd([s.to_json() for s in read_segments(ep / "segments.json", header,
+                                                                            read_json(ep / "meta.json"))]))
+             for ep in episodes]  # with its meta: a failed episode's segments follow a failed episode's rules
     return _replace_all(texts, write_text_atomic)
 
 

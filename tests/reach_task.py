@@ -26,7 +26,7 @@ from learning.policies.pretrained import Policy
 from execution.observers import GroundTruth, TruthEvent
 from execution.runtime import EpisodeHook, FrameWindows, ObserverSpec, episode_record, run_episode
 from execution.tasks.base import TaskRuntime
-from sim.dataset import generate
+from sim.generation import generate
 from sim.tasks import TaskDefinition
 
 NAME = "reach"

@@ -428,7 +428,7 @@ def _tea_model(context: StageContext) -> dict[str, Any]:
 
 
 def _tea_episodes(data: Path) -> list[Any]:
-    from learning.dataset import load_dataset
+    from learning.demonstrations import load_dataset
 
     return [e for e in load_dataset(data, "tea").episodes if e.success]
 
@@ -511,7 +511,7 @@ def _speed_generation(context: StageContext) -> dict[str, Any]:
 
 
 def _speed_latency(context: StageContext) -> dict[str, Any]:
-    from learning.dataset import load_dataset
+    from learning.demonstrations import load_dataset
     from learning.evaluate import select_episodes
     from learning.policies.itbn.modeling_itbn import ItbnReasoningModel
 

@@ -49,7 +49,7 @@ from formats.atomic import write_json_atomic
 from formats.dataset import Episode
 from formats.errors import DatasetError, ModelError
 from formats.jsonfile import read_json_object
-from learning.dataset import split_groups, split_key
+from learning.demonstrations import split_groups, split_key
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.itr_graph import RELATION_TYPES, Events, ItrGraph, extract_events, feature_thresholds, graph_of
 
@@ -62,7 +62,7 @@ NETWORKS = ("backbone", "gcn", "spatial")
 
 def demonstrator_of(episode: Episode) -> str:
     """Who an episode's demonstration is held out with: its demonstrator where ``meta.json`` names one
-    (``demonstrator.demonstrator_id``), else its split group (:func:`learning.dataset.split_key`: the
+    (``demonstrator.demonstrator_id``), else its split group (:func:`learning.demonstrations.split_key`: the
     participant, or the episode itself)."""
     person = episode.meta.get("demonstrator")
     ident = person.get("demonstrator_id") if isinstance(person, dict) else person
@@ -70,7 +70,7 @@ def demonstrator_of(episode: Episode) -> str:
 
 
 def split_demonstrators(episodes: Sequence[Episode], fraction: float, seed: int) -> tuple[list[str], list[str]]:
-    """(training, held-out) demonstrators: :func:`learning.dataset.split_groups` over their ids."""
+    """(training, held-out) demonstrators: :func:`learning.demonstrations.split_groups` over their ids."""
     people = sorted({demonstrator_of(e) for e in episodes})
     if len(people) < 2:
         raise DatasetError(f"the features hold out demonstrators, and the dataset has {len(people)} "

@@ -27,7 +27,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.errors import DatasetError, ModelError
 from formats.jsonfile import read_json_object
-from learning.dataset import Episode
+from learning.demonstrations import Episode
 from learning.perception.configuration_srl import SrlConfig
 from learning.perception.features import window_flow, window_spectrogram
 from learning.observations import OBSERVATION_CLASSES

@@ -13,7 +13,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.dataset import Episode
 from formats.errors import DatasetError
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.perception.modeling_itr import FeatureModel
 from learning.policies.feature_policy import load_policies
 from learning.policies.feature_state import all_decisions, allowed_choices, demonstrated_precedence

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from formats.errors import UserError
-from learning.dataset import Dataset, Episode
+from learning.demonstrations import Dataset, Episode
 from learning.observations import OBSERVATION_CLASSES
 from learning.perception.labels import WindowSpec
 from learning.perception.window import PerceptionWindow

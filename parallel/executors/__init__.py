@@ -35,7 +35,7 @@ def make_executor(name: str = "local", workers: int | None = None, address: str 
 
 def resolve_executor(executor: Executor | None, workers: int) -> Executor:
     """``executor``, or where there is none the local pool of ``workers`` processes (for the functions
-    that take both, as ``sim.dataset.generate`` does: ``workers`` alone is the local pool's size)."""
+    that take both, as ``sim.generation.generate`` does: ``workers`` alone is the local pool's size)."""
     if executor is None:
         return LocalExecutor(workers)
     if workers != 1:

@@ -10,7 +10,7 @@ import pytest
 
 from execution.cli import main
 from execution.rollout import rollout
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.policies.drqn.features import episode_listening_windows
 from learning.policies.drqn.configuration_drqn import DrqnConfig
 from learning.policies.drqn.modeling_drqn import DrqnModel, build_network

@@ -8,7 +8,7 @@ import pytest
 
 from execution.cli import main
 from formats.errors import ModelError
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.perception.configuration_srl import SrlConfig
 from learning.perception.modeling_srl import SrlPerception, concatenate, episode_windows, train_perception
 from sim.tasks.greeting.dataset import generate_greeting

@@ -279,7 +279,7 @@ def test_frame_drop_draws_once_per_frame_and_holds_the_last_frame_for_window_obs
 
 @pytest.mark.slow  # two ResNet-18 trainings: kept out of CI's run for the suite's time
 def test_the_gti_baseline_trains_saves_and_chooses_from_the_current_frame(trained, tmp_path):
-    from learning.dataset import load_dataset
+    from learning.demonstrations import load_dataset
     from learning.policies.gti.configuration_gti import GtiConfig
     from learning.policies.gti.modeling_gti import GtiPolicy
     from learning.policies.pretrained import TrainingData

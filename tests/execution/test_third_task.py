@@ -9,7 +9,7 @@ import pytest
 import reach_task
 from execution.cli import main
 from execution.tasks import get_runtime, register_runtime, runtimes, unregister_runtime
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from sim.tasks import get_task, register_task, tasks, unregister_task
 
 

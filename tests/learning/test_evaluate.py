@@ -7,7 +7,7 @@ import pytest
 from greeting_segments import write_greeting_dataset
 
 from execution.cli import main
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.errors import DatasetError, UserError
 from learning.evaluate import evaluate
 from learning.perception.labels import window_class
@@ -151,7 +151,7 @@ def test_dataset_errors_name_the_file_and_field(data, tmp_path, edit, message):
 
 def test_tea_evaluation_accepts_any_order_the_demonstrations_allow(tmp_path):
     from learning.evaluate import demonstrated_precedence
-    from learning.dataset import load_dataset
+    from learning.demonstrations import load_dataset
     from tea_segments import TEA, write_tea_dataset
 
     data = write_tea_dataset(tmp_path / "tea")

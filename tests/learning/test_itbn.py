@@ -12,7 +12,7 @@ import pytest
 from greeting_segments import write_greeting_dataset
 
 from learning.policies.itbn.configuration_itbn import ItbnConfig
-from learning.dataset import Episode, Segment, load_dataset
+from learning.demonstrations import Episode, Segment, load_dataset
 from learning.itbn import Itbn
 from learning.itbn_tables import TemporalStatistics, episode_table, relation_node
 from learning.itbn_fit import ItbnBic

@@ -9,7 +9,7 @@ from greeting_segments import write_greeting_dataset
 from tea_segments import TEA, write_tea_dataset
 
 from learning.policies.itbn.configuration_itbn import ItbnConfig
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.policies.itbn.modeling_itbn import ItbnPolicy, ItbnReasoningModel, ObservationWindow, learn_waits
 from learning.train import train_model
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.dataset import Episode, Segment
+from learning.demonstrations import Episode, Segment
 from learning.itbn import Itbn
 from learning.itbn_tables import TemporalStatistics, episode_table, relation_node
 from learning.itbn_fit import learn_structure

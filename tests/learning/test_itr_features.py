@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from execution.cli import main
-from learning.dataset import load_dataset
+from learning.demonstrations import load_dataset
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.modeling_itr import FeatureModel, clip_maps, concatenate, episode_clips, train_features
 from learning.policies.feature_state import accuracy as tea_accuracy

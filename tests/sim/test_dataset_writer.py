@@ -9,7 +9,7 @@ import pytest
 from formats.atomic import write_json_atomic as write_json
 from formats.dataset import DatasetHeader, Segment, episode_dir
 from formats.errors import UserError
-from sim.dataset import generate
+from sim.generation import generate
 
 
 def _header(episodes=4, seed=3):

@@ -12,8 +12,8 @@ import pytest
 
 from formats.atomic import write_json_atomic
 from formats.dataset import ATTEMPTS_PER_SUCCESSFUL, DatasetHeader, Segment, episode_dir, inspect_dataset
-from learning.dataset import load_dataset
-from sim.dataset import episode_seeds, generate
+from learning.demonstrations import load_dataset
+from sim.generation import episode_seeds, generate
 
 FPS = 10
 

@@ -72,7 +72,7 @@ def _episodes(root):
 
 
 def test_a_policy_trains_on_the_generated_dataset_through_the_reader(dataset, tmp_path):
-    from learning.dataset import load_dataset
+    from learning.demonstrations import load_dataset
     from learning.policies.factory import make_policy
     from learning.train import train_model
 

@@ -16,7 +16,7 @@ from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment, episode_dir
 from formats.errors import UserError
 from parallel.locking import output_lock
-from sim.dataset import generate
+from sim.generation import generate
 from sim.video import read_video
 
 

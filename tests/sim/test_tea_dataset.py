@@ -86,7 +86,7 @@ def test_an_interrupted_run_resumes_into_the_same_dataset_with_two_workers(seria
 
 
 def test_a_policy_trains_on_the_generated_dataset_through_the_reader(serial, tmp_path):
-    from learning.dataset import load_dataset
+    from learning.demonstrations import load_dataset
     from learning.policies.factory import make_policy
     from learning.train import train_model
 

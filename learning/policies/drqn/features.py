@@ -30,7 +30,7 @@ import numpy as np
 
 from formats.errors import DatasetError
 from formats.jsonfile import read_json
-from learning.dataset import Episode
+from learning.demonstrations import Episode
 from learning.perception.features import FeatureSpec, window_spectrogram
 from learning.policies.drqn.configuration_drqn import DrqnConfig
 

@@ -32,7 +32,7 @@ from formats.atomic import write_json_atomic
 from formats.errors import DatasetError, ParameterError, UserError
 from parallel.executors import Executor, LocalExecutor
 from formats.jsonfile import read_json_object
-from learning.dataset import load_dataset, split_key
+from learning.demonstrations import load_dataset, split_key
 from learning.policies.drqn.features import ACTIONS, ListeningWindow, admissible
 from learning.policies.drqn.configuration_drqn import DrqnConfig
 from learning.policies.factory import model_type

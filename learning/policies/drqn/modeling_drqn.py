@@ -43,7 +43,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.errors import DatasetError, ModelError, UserError
 from formats.jsonfile import read_json_object
-from learning.dataset import Episode
+from learning.demonstrations import Episode
 from learning.policies.drqn.features import (
     ACTIONS, FrameImages, ListeningWindow, admissible, audio_image, depth_image, episode_listening_windows,
     rgb_image,

@@ -44,7 +44,7 @@ import numpy as np
 from formats.atomic import write_json_atomic, write_text_atomic
 from formats.errors import ModelError
 from formats.jsonfile import read_json_object
-from learning.dataset import Episode, episode_events, event_label
+from learning.demonstrations import Episode, episode_events, event_label
 from learning.intervals import inverse, nearest_relation, relation
 from learning.itbn import Itbn
 from learning.itbn_tables import check_itbn_json, relation_node

@@ -23,7 +23,7 @@ from typing import Any
 from formats.atomic import write_json_atomic
 from formats.errors import ModelError
 from formats.jsonfile import read_json_object
-from learning.dataset import Episode, event_name
+from learning.demonstrations import Episode, event_name
 from learning.observations import HUMAN, ROBOT
 from learning.policies.reactive.configuration_reactive import ReactiveConfig
 from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot, TrainingData

@@ -8,7 +8,7 @@ participant's sessions have the study's balance of response combinations.
 That balance is planned for the whole study at once (:meth:`GreetingStudy.design`), so episode
 ``i`` of a dataset of 8 is not episode ``i`` of one of 10: a rerun into a dataset's folder must ask
 for the same ``--episodes`` (and every other setting), and a different one is refused
-(:mod:`sim.dataset`). A rerun with the same arguments completes an interrupted run.
+(:mod:`sim.generation`). A rerun with the same arguments completes an interrupted run.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader
 from formats.errors import UserError
 from parallel.executors import Executor
-from sim.dataset import generate
+from sim.generation import generate
 from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
 from sim.tasks.greeting.session import GreetingConfig, run_demonstration

@@ -27,7 +27,7 @@ from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
 from formats.errors import ParameterError, UserError
 from parallel.executors import Executor
-from sim.dataset import generate
+from sim.generation import generate
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
 if TYPE_CHECKING:
@@ -206,7 +206,7 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
 
     The demonstrations run on ``executor`` (default: ``workers`` local processes). ``successful``:
     ``episodes`` counts the successful demonstrations, and as many more are made as fail
-    (:func:`sim.dataset.generate`). ``grasp_slip`` injects failures (see the module docstring);
+    (:func:`sim.generation.generate`). ``grasp_slip`` injects failures (see the module docstring);
     ``dataset.json`` records it when it is not 0."""
     from sim.rendering import check_size
     from sim.scenes import load_scene
