@@ -229,11 +229,15 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     if frame_drop > 0 and not render:
         raise UserError("--frame-drop loses camera frames: leave out --no-render")
     confusion = load_confusion(Path(confusion_path) if confusion_path is not None else None)
-    default_size = policy.frame_size if visual else runtime.rollout_size
+    required = policy.required_frame_size
+    default_size = required or (policy.frame_size if visual else runtime.rollout_size)
     width = default_size[0] if width is None else width
     height = default_size[1] if height is None else height
     if width < 1 or height < 1:
         raise UserError(f"--width and --height must be at least 1, got {width}x{height}")
+    if required is not None and (width, height) != tuple(required):
+        raise UserError(f"the {policy.type} policy learned from {required[0]}x{required[1]} frames: roll out at "
+                        f"that size (--width {required[0]} --height {required[1]}), not {width}x{height}")
     if render:
         from sim.rendering import check_size
         from sim.scenes import load_scene

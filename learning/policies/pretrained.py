@@ -114,6 +114,11 @@ class PretrainedPolicy(ABC):
     config: Any  # its configuration (configuration_*.py): every one carries ``windows`` and ``fps``
 
     @property
+    def required_frame_size(self) -> tuple[int, int] | None:
+        """(width, height) the camera must film at for this policy, or None when any size will do."""
+        return None
+
+    @property
     def windows(self) -> WindowSpec:
         """How its observation windows are cut from the camera stream (its configuration's)."""
         return self.config.windows

@@ -81,7 +81,7 @@ def test_a_drqn_rollout_at_another_frame_size_is_refused_in_one_line(tmp_path, c
     untrained_model(tmp_path / "m")
     code = main(["rollout", "greeting", "--model", str(tmp_path / "m"), "--episodes", "1", "--width", "48",
                  "--height", "36", "--out", str(tmp_path / "out"), "--workers", "1"])
-    assert code == 2 and last_line_is_the_error(capsys, "--width 32 --height 24")
+    assert code == 2 and last_line_is_the_error(capsys, "--width 32 --height 24), not 48x36")
 
 
 def test_folds_without_loo_and_loo_of_an_itbn_are_one_line_errors(tmp_path, capsys):

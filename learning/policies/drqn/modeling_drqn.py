@@ -438,6 +438,10 @@ class DrqnPolicy(Policy):
     type = "drqn"
     perception_streams = ("depth", "head_box")
 
+    @property
+    def required_frame_size(self) -> tuple[int, int]:
+        return tuple(self.model.frame_size)
+
     def __init__(self, model: DrqnModel, action_end: str = "reported"):
         super().__init__(action_end)
         self.model = model
