@@ -272,10 +272,10 @@ class TeaRuntime(TaskRuntime):
     rollout_help = "tea making from random object placements"
     rollout_description = ("Tea rollouts from randomised placements; a rollout succeeds when every sub-task's "
                            "effect is reached in an order the task allows.")
-    # A step is a window of 7 frames: 450 windows cover the tea's 300 s.
     default_time_limit_s = TeaMakingEnv.max_duration_s
     rollout_faults = {"grasp_slip": "make each grasp fail with probability P when the fingers close (an injected "
                                     "fault, to measure how often a seeing policy recovers; default 0)"}
+    # A step is a window of 7 frames: 450 windows cover the tea's 300 s.
     env_id = "TeaMaking-v0"
     env_entry_point = "execution.tasks.tea:TeaMakingEnv"
     env_max_episode_steps = 450
