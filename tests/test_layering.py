@@ -10,13 +10,14 @@ project no two modules import each other, directly or through others, at any dep
 
 from __future__ import annotations
 
-import ast
 import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from execution.reproduce.code import module_imports
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("formats", "parallel", "sim", "learning", "execution")
@@ -37,15 +38,9 @@ def imported_packages(path: Path) -> set[str]:
 
 
 def imported_modules(path: Path) -> set[str]:
-    """The dotted names a module imports (``from a.b import c`` gives ``a.b`` and ``a.b.c``)."""
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            names.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module)
-            names.update(f"{node.module}.{alias.name}" for alias in node.names)
-    return names
+    """The dotted names a module imports (``from a.b import c`` gives ``a.b`` and ``a.b.c``), by the
+    same AST walk that decides which code a reproduce stage runs."""
+    return module_imports(path.read_text(), str(path))
 
 
 def module_name(path: Path) -> str:

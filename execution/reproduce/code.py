@@ -36,7 +36,7 @@ def _module_name(relative: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _imports(source: str, filename: str) -> set[str]:
+def module_imports(source: str, filename: str = "<source>") -> set[str]:
     """The dotted names a module's code imports, at any depth (``from a.b import c``: ``a.b`` and ``a.b.c``)."""
     names = set()
     for node in ast.walk(ast.parse(source, filename)):
@@ -117,7 +117,7 @@ def snapshot(root: Path | None = None) -> CodeSnapshot:
                 code.modules[name] = relative.as_posix()
                 sources[name] = data.decode()
     for name, source in sources.items():
-        imported = _imports(source, code.modules[name])
+        imported = module_imports(source, code.modules[name])
         code.imports[name] = {m for m in imported if m in code.modules and m != name}
         if any(marker in source for marker in DYNAMIC_IMPORTS):
             code.dynamic.add(name)
@@ -146,7 +146,7 @@ def _function_modules(run: Callable) -> tuple[str, set[str]]:
             continue
         seen.add(code)
         try:
-            found |= _imports(inspect.getsource(function), "<stage>")
+            found |= module_imports(inspect.getsource(function), "<stage>")
         except (OSError, TypeError):
             pass
         names = set()
