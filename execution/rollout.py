@@ -49,7 +49,7 @@ from parallel.executors import Executor, resolve_executor
 from parallel.locking import output_lock, remove_temporaries
 from learning.perception.confusion import load_confusion
 from learning.policies.factory import make_policy
-from learning.policies.pretrained import PretrainedPolicy
+from learning.policies.pretrained import ACTION_ENDS, PretrainedPolicy
 from execution.observers import observer_names
 from execution.runtime import EpisodeHook, ObserverSpec, Session
 from execution.tasks import get_runtime
@@ -79,15 +79,14 @@ class VideoHook(EpisodeHook):
         self.writer.close()
 
 
-_POLICIES: dict[tuple[str, str], PretrainedPolicy] = {}
+_POLICIES: dict[tuple[str, str, str], PretrainedPolicy] = {}
 
 
-def _policy(model_dir: str, model_hash: str) -> PretrainedPolicy:
-    """One policy per model and process: its compiled tables serve every episode (the executor
-    reports the ends of the robot's actions)."""
-    key = (model_dir, model_hash)
+def _policy(model_dir: str, model_hash: str, action_end: str = "reported") -> PretrainedPolicy:
+    """One policy per model, action-end mode and process: its compiled tables serve every episode."""
+    key = (model_dir, model_hash, action_end)
     if key not in _POLICIES:
-        _POLICIES[key] = make_policy(model_dir, action_end="reported")
+        _POLICIES[key] = make_policy(model_dir, action_end=action_end)
     return _POLICIES[key]
 
 
@@ -120,11 +119,12 @@ class RolloutJob:
     recording_id: str
     time_limit_s: float | None = None
     grasp_slip: float = 0.0
+    action_end: str = "reported"
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence) -> tuple[dict[str, Any], float]:
         began = time.perf_counter()
         runtime = get_runtime(self.task)
-        policy = _policy(self.model_dir, self.model_hash)
+        policy = _policy(self.model_dir, self.model_hash, self.action_end)
         hooks: list[EpisodeHook] = []
         recorder = None
         if self.parts_dir is not None:
@@ -187,7 +187,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             height: int | None = None, preset: str = "fast", render: bool = True, progress: bool = True,
             observer_model: str | Path | None = None, report: Callable[[str], None] | None = None,
             executor: Executor | None = None, frame_drop: float = 0.0,
-            time_limit_s: float | None = None, grasp_slip: float = 0.0) -> dict[str, Any]:
+            time_limit_s: float | None = None, grasp_slip: float = 0.0,
+            action_end: str = "reported") -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
 
     The episodes run on ``executor`` (default: ``workers`` local processes).
@@ -202,7 +203,9 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     the tea's ``maxent`` and ``bc``) runs with ``observer="learned"`` only: it is its own perception.
     ``frame_drop`` loses each frame with that probability before perception sees it;
     ``time_limit_s`` replaces the task's time limit; ``grasp_slip`` makes each grasp fail with
-    that probability (tea: an injected fault, to measure recovery).
+    that probability (tea: an injected fault, to measure recovery). ``action_end`` is how a window
+    policy learns that its own action ended: ``"reported"`` by the executor, or ``"observed"`` in its
+    windows (TR-LfD's two modes).
     """
     model_dir, out = Path(model_dir), Path(out)
     rerun_path = Path(rerun_path) if rerun_path is not None else None
@@ -217,13 +220,18 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         raise UserError(f"--grasp-slip must be in [0, 1], got {grasp_slip}")
     if grasp_slip > 0 and "grasp_slip" not in runtime.rollout_faults:
         raise UserError(f"grasp_slip: the {task} task has no grasps to make slip")
-    policy = make_policy(model_dir, action_end="reported")
+    if action_end not in ACTION_ENDS:
+        raise UserError(f"--action-end must be one of {', '.join(ACTION_ENDS)}, got {action_end!r}")
+    policy = make_policy(model_dir, action_end=action_end)
     if policy.task != task:
         raise UserError(f"{model_dir}: the model is for task {policy.task!r}, not {task!r}")
     visual = policy.inputs == "frames"
     if visual and observer != "learned":
         raise UserError(f"the {policy.type} policy watches the camera through its own features: "
                         "roll out with --observer learned")
+    if visual and action_end != "reported":
+        raise UserError(f"--action-end does not apply to the {policy.type} policy: it is told nothing of its "
+                        "actions' ends (it sees the camera only)")
     if visual and observer_model is not None:
         raise UserError(f"--observer-model does not apply to the {policy.type} policy (its features are its perception)")
     if frame_drop > 0 and not render:
@@ -256,6 +264,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
                 "rerun": rerun_path is not None, "frame_drop": frame_drop, "time_limit_s": time_limit_s}
     if grasp_slip > 0:  # absent at 0, so that runs from before the option resume
         settings["grasp_slip"] = grasp_slip
+    if action_end != "reported":  # absent at the default, for the same reason
+        settings["action_end"] = action_end
     with output_lock(out):
         remove_temporaries(out, out / ".episodes", out / "videos", parts)
         resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
@@ -263,7 +273,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model), frame_drop)
         job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
                          str(parts) if parts else None, str(out / "videos") if video else None, recording_id,
-                         time_limit_s, grasp_slip)
+                         time_limit_s, grasp_slip, action_end)
 
         seeds = rollout_seeds(seed, episodes)
         records = {i: record for i, (record, _) in resumed.items()}
@@ -301,6 +311,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
                 "windows_misread": sum(e["windows_misread"] for e in per_episode),
             },
         }
+        if action_end != "reported":
+            info["action_end"] = action_end
         info.update(runtime.summarise(per_episode))
         if video:
             info["video_paths"] = [f"videos/episode_{i:06d}.mp4" for i in range(episodes)]

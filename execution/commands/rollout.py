@@ -60,6 +60,10 @@ def _common(parser: argparse.ArgumentParser, runtime, observers: tuple[str, ...]
                              f"{runtime.default_time_limit_s:g})")
     for fault, text in runtime.rollout_faults.items():
         parser.add_argument(f"--{fault.replace('_', '-')}", type=probability, default=0.0, metavar="P", help=text)
+    parser.add_argument("--action-end", choices=("reported", "observed"), default="reported",
+                        help="how the policy learns that its own action ended: reported by the executor, or "
+                             "observed in its windows, as TR-LfD's 'observed' mode (default reported; "
+                             "window policies only)")
     parser.add_argument("--preset", choices=("fast", "full"), default="fast", help="rendering look (default fast)")
     parser.add_argument("--no-render", dest="render", action="store_false",
                         help="do not film the camera: faster; the oracle and noisy observers read the "
@@ -91,5 +95,5 @@ def run(args: argparse.Namespace) -> int:
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
             width=args.width, height=args.height, preset=args.preset, render=args.render,
             observer_model=args.observer_model, frame_drop=args.frame_drop, time_limit_s=args.time_limit,
-            report=print, **faults)
+            action_end=args.action_end, report=print, **faults)
     return 0

@@ -189,3 +189,13 @@ def test_noisy_observations_at_the_papers_rate(model_dir, tmp_path):
     aggregated = noisy["aggregated"]
     assert 0.02 < aggregated["windows_misread"] / aggregated["windows"] < 0.09
     print(f"noisy greeting rollouts: pc_success {aggregated['pc_success']:.1f} over 16")
+
+
+def test_the_observed_action_end_mode_runs_and_is_recorded_beside_the_reported_default(model_dir, tmp_path):
+    """TR-LfD's two modes: the robot's action's end reported by the executor, or observed in the windows."""
+    observed = rollout("greeting", model_dir, 2, tmp_path / "observed", progress=False, action_end="observed", **SMALL)
+    reported = rollout("greeting", model_dir, 2, tmp_path / "reported", progress=False, **SMALL)
+    assert observed["action_end"] == "observed" and "action_end" not in reported  # the default's file as before
+    assert [e["actions"][0] for e in observed["per_episode"]] == ["sd", "sd"]
+    with pytest.raises(UserError, match="--action-end must be one of"):
+        rollout("greeting", model_dir, 1, tmp_path / "bad", progress=False, action_end="guessed", **SMALL)
