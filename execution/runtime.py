@@ -12,7 +12,8 @@ action ended: a robot knows when its own motion stopped.
 A :class:`~learning.policies.pretrained.VisualPolicy` (the tea's feature policies) is its own
 perception: the loop hands it each window's frames as
 :class:`~learning.policies.pretrained.CameraFrames` and nothing else (no observer class, no
-executor report), and asks it for an action only while the robot is idle.
+executor report), and asks it for an action only while the robot is idle: the times of those
+questions tell it when its own motion stopped, never whether the sub-task worked.
 
 ``frame_drop`` (:class:`FrameDrop`) loses each filmed frame with a probability before perception
 sees it: a visual policy never gets a lost frame; a window observer, whose classifiers take windows
