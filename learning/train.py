@@ -100,7 +100,7 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
         if perception == "srl":
             config = _train_srl(data, staging, config, perception_config, shown)
         if features:
-            data = dataclasses.replace(data, features=_train_features(dataset, data, staging, features_config, shown))
+            data = dataclasses.replace(data, features=_train_features(data, staging, features_config, shown))
         cls.train(data, staging, config, shown)
         _replace_folder(staging, target)
     finally:
@@ -131,15 +131,14 @@ def _train_srl(data: TrainingData, folder: Path, config: Any, perception_config:
     return dataclasses.replace(config, observation_confusion=model.metrics["observation_model"])
 
 
-def _train_features(dataset, data: TrainingData, folder: Path, config: Any,
-                    report: Callable[[str], None] | None) -> Any:
+def _train_features(data: TrainingData, folder: Path, config: Any, report: Callable[[str], None] | None) -> Any:
     """Train the video feature model into ``folder/features`` on every successful demonstration of
     the dataset, less its own held-out demonstrators; returns it, for the policy to fit itself on."""
     from learning.perception.modeling_itr import train_features
 
     target = folder / "features"
     target.mkdir()
-    model = train_features(dataset.episodes, dataset.labels, config, report, pictures=target)
+    model = train_features(data.dataset.episodes, data.dataset.labels, config, report, pictures=target)
     model.save(target)
     data.info["features"] = {"kind": "itr", "split": model.record["split"]}
     return model

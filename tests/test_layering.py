@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from execution.reproduce.code import module_imports
+from execution.reproduce.code import module_imports, snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("formats", "parallel", "sim", "learning", "execution")
@@ -43,15 +43,6 @@ def imported_modules(path: Path) -> set[str]:
     return module_imports(path.read_text(), str(path))
 
 
-def module_name(path: Path) -> str:
-    parts = path.relative_to(ROOT).with_suffix("").parts
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-
-
-def project_modules() -> dict[str, Path]:
-    return {module_name(p): p for package in PACKAGES for p in sorted((ROOT / package).rglob("*.py"))}
-
-
 def registry_targets() -> set[str]:
     """The modules :data:`learning.policies.factory.POLICY_CLASSES` names (imported on first use)."""
     source = (ROOT / "learning" / "policies" / "factory.py").read_text()
@@ -59,14 +50,10 @@ def registry_targets() -> set[str]:
 
 
 def import_graph() -> dict[str, set[str]]:
-    """Module -> the project modules it imports (a name that is a module's attribute counts as the module)."""
-    modules = project_modules()
-    graph = {}
-    for name, path in modules.items():
-        edges = {m for m in imported_modules(path) if m in modules}
-        if name == "learning.policies.factory":
-            edges |= registry_targets()
-        graph[name] = edges - {name}
+    """Module -> the project modules it imports, as the reproduce stages' code reach reads them, with
+    the policy registry's modules as the factory's imports."""
+    graph = {name: set(imported) for name, imported in snapshot(ROOT).imports.items()}
+    graph["learning.policies.factory"] |= registry_targets()
     return graph
 
 
@@ -137,7 +124,7 @@ def test_inside_learning_core_perception_and_policies_point_one_way():
 
 def test_the_policy_registry_names_modules_of_the_policies_layer():
     targets = registry_targets()
-    modules = project_modules()
+    modules = snapshot(ROOT).modules
     assert targets and all(t in modules and learning_layer(t) == "policies" for t in targets), targets
 
 

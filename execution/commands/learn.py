@@ -129,10 +129,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
         raise UserError("--executor, --workers and --address run the folds of --loo or the cells of --experiments")
     if args.frame_loss is not None or args.experiments:
         return _evaluate_features(args)
-    if args.loo and model_type(args.model) != "drqn":
-        raise UserError(f"{args.model}: --loo evaluates a DRQN (a model trained with --policy drqn), "
-                        f"not a {model_type(args.model)} model")
-    if args.loo or model_type(args.model) == "drqn":
+    kind = model_type(args.model)
+    if args.loo and kind != "drqn":
+        raise UserError(f"{args.model}: --loo evaluates a DRQN (a model trained with --policy drqn), not a {kind} model")
+    if kind == "drqn":
         from learning.policies.drqn.loo import held_out_decisions, leave_one_participant_out
 
         if args.loo:

@@ -57,6 +57,7 @@ class CodeSnapshot:
     modules: dict[str, str] = field(default_factory=dict)  # module name -> its .py path
     imports: dict[str, set[str]] = field(default_factory=dict)  # module name -> project modules it imports
     dynamic: set[str] = field(default_factory=set)  # modules that import by name at run time
+    _stage_files: dict[Callable, list[str]] = field(default_factory=dict, repr=False)  # stage_files' answers
 
     @property
     def version(self) -> str:
@@ -65,6 +66,11 @@ class CodeSnapshot:
 
     def stage_files(self, run: Callable) -> list[str]:
         """The code files a stage function reaches (see the module docstring), sorted."""
+        if run not in self._stage_files:
+            self._stage_files[run] = self._reached_files(run)
+        return self._stage_files[run]
+
+    def _reached_files(self, run: Callable) -> list[str]:
         own, entries = _function_modules(run)
         reached = self._reach(entries)
         files = {self.modules[m] for m in reached | ({own} & set(self.modules))}

@@ -30,6 +30,8 @@ from parallel.executors import Executor, LocalExecutor
 STAGE_FILE = "stage.json"
 STAGE_FORMAT = "tlfd-reproduce-stage"
 STAGE_VERSION = 1
+
+
 @dataclass(frozen=True)
 class StageContext:
     """What a stage's function gets: its name, its empty folder, config, seed, the executor its

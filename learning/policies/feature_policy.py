@@ -28,9 +28,7 @@ from learning.policies.maxent.fit import MaxEntPolicy, fit_maxent
 from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData, VisualPolicy
 
 FORMAT = "tlfd-feature-policy"
-
 VERSION = 1
-
 PREVIEW_FRAMES = 8  # frames of a decision's clip shown in a recording
 
 
@@ -49,6 +47,7 @@ class _OneThread:
 
         torch.set_num_threads(self.before)
 
+
 def terminal_subtasks(episodes) -> list[str]:
     """The sub-tasks that end the demonstrations (the task is over once one of them is done)."""
     ends = set()
@@ -57,6 +56,7 @@ def terminal_subtasks(episodes) -> list[str]:
         if segments:
             ends.add(segments[-1].label)
     return sorted(ends)
+
 
 def shortest_durations(episodes) -> dict[str, float]:
     """Each sub-task's shortest labelled duration in the demonstrations, seconds."""
@@ -67,9 +67,10 @@ def shortest_durations(episodes) -> dict[str, float]:
             shortest[segment.label] = min(shortest.get(segment.label, duration), duration)
     return dict(sorted(shortest.items()))
 
-class TeaVisualPolicy(VisualPolicy):
-    """What the tea's visual policies share: a ``config`` (windows, fps), a ``record`` (``training``,
-    ``terminal``), ``labels``, and the last sub-task chosen."""
+
+class SubtaskVisualPolicy(VisualPolicy):
+    """What the visual policies over a task's sub-tasks share: a ``config`` (windows, fps), a ``record``
+    (``training``, ``terminal``, ``task``), ``labels``, and the last sub-task chosen."""
 
     record: dict[str, Any]
     labels: tuple[str, ...]
@@ -113,6 +114,7 @@ POLICIES_FILE = "policies.json"
 # (from the R-GCN; "seen" alone marks a file whose seen came from the backbone, refused).
 STATE = ["recent", "history", "seen:rgcn"]
 
+
 def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], folder: Path, top: int = 30,
                           ranking: str = "temporal", l2: float = 1e-2, seed: int = 0,
                           report: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -144,6 +146,7 @@ def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], fold
                f"demonstrations, top {len(features)} {ranking} features")
     return record
 
+
 def load_policies(folder: Path, labels: Sequence[str]) -> tuple[list[int], MaxEntPolicy, BcPolicy]:
     """The saved policies of a feature folder: (features, max-entropy, BC)."""
     import torch
@@ -171,7 +174,7 @@ def load_policies(folder: Path, labels: Sequence[str]) -> tuple[list[int], MaxEn
     return features, MaxEntPolicy(weights, bias), BcPolicy(network)
 
 
-class FeaturePolicy(TeaVisualPolicy):
+class FeaturePolicy(SubtaskVisualPolicy):
     """A policy over the video features (see the module docstring); subclasses choose the scorer."""
 
     type: ClassVar[str] = "maxent"

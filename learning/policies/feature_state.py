@@ -66,6 +66,7 @@ class Decisions:
     def __len__(self) -> int:
         return len(self.actions)
 
+
 def trimmed(start: int, end: int, frame_loss: float) -> tuple[int, int]:
     """``[start, end)`` less ``frame_loss`` of its frames, half from each end (at least one frame kept)."""
     if not 0 <= frame_loss < 1:
@@ -73,6 +74,7 @@ def trimmed(start: int, end: int, frame_loss: float) -> tuple[int, int]:
     cut = int(round((end - start) * frame_loss / 2))
     start, end = start + cut, end - cut
     return (start, end) if end > start else (start, start + 1)
+
 
 def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float = 0.0,
                       frames: np.ndarray | None = None) -> Decisions:
@@ -98,6 +100,7 @@ def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float =
     seen = np.maximum.accumulate(shown_array, axis=0) if len(shown) else shown_array
     return Decisions(recent_array, history, np.array(actions, dtype=np.int64),
                      np.full(len(actions), episode.index, dtype=np.int64), seen)
+
 
 def all_decisions(model: FeatureModel, episodes: Sequence[Episode], frame_loss: float = 0.0,
                   progress: bool = False) -> Decisions:
@@ -131,6 +134,7 @@ def demonstrated_precedence(episodes: Sequence[Episode], labels: Sequence[str]) 
                 if a != b and not (a in rank and b in rank and rank[a] < rank[b]):
                     before[a, b] = False
     return before
+
 
 def allowed_choices(decisions: Decisions, before: np.ndarray) -> np.ndarray:
     """``(n, actions)``: which sub-tasks each decision could take by the demonstrated partial order:

@@ -21,12 +21,15 @@ class BcPolicy:
             return torch.softmax(self.network(torch.from_numpy(np.atleast_2d(states).astype(np.float32))),
                                  dim=1).numpy()
 
+
 BC_HIDDEN = 64
+
 
 def bc_network(inputs: int, n_actions: int):
     import torch
 
     return torch.nn.Sequential(torch.nn.Linear(inputs, BC_HIDDEN), torch.nn.ReLU(), torch.nn.Linear(BC_HIDDEN, n_actions))
+
 
 def fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_actions: int, seed: int = 0,
            patience: int = 20, max_epochs: int = 2000) -> BcPolicy:
@@ -40,6 +43,7 @@ def fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_acti
         return _fit_bc(states, actions, episodes, n_actions, seed, patience, max_epochs)
     finally:
         torch.set_num_threads(threads)
+
 
 def _fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_actions: int, seed: int,
             patience: int, max_epochs: int) -> BcPolicy:

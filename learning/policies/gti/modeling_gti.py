@@ -39,7 +39,7 @@ from formats.dataset import Episode
 from formats.errors import ModelError, UserError
 from formats.jsonfile import read_json_object
 from learning.policies.gti.configuration_gti import GtiConfig
-from learning.policies.feature_policy import TeaVisualPolicy, terminal_subtasks
+from learning.policies.feature_policy import SubtaskVisualPolicy, terminal_subtasks
 from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData
 
 FORMAT = "tlfd-gti"
@@ -277,7 +277,7 @@ def evaluate_gti(model: GtiModel, episodes: Sequence[Episode], frame_loss: float
     return int((chosen == np.array(truth, np.int64)).sum()), len(truth)
 
 
-class GtiPolicy(TeaVisualPolicy):
+class GtiPolicy(SubtaskVisualPolicy):
     """The GTI-like planner in the loop: the latest frame in, the nearest goal's sub-task out."""
 
     type = "gti"
