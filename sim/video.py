@@ -18,13 +18,10 @@ _MAX_QUEUED_FRAMES = 16  # a writer waits for the encoder beyond this many frame
 
 
 def _encoder_thread() -> ThreadPoolExecutor:
-    """The process's one encoding thread, started by the first writer (before any depth is read).
+    """The process's one encoding thread, started by the first writer and shared by all of them.
 
-    x264 runs there rather than on the thread that renders: after depth read-backs from the
-    software OpenGL renderer, identical frames encoded on the rendering thread can come out as
-    different bytes from one run to the next, while on a thread of their own they encode to the
-    same bytes. A thread starts with the floating-point state of the thread that made it, so it is
-    made once, early, and shared.
+    x264 runs there, so that a frame is encoded while the next one renders. (The bytes do not
+    depend on which thread encodes: see :class:`VideoWriter` on MB-tree.)
     """
     global _ENCODER
     if _ENCODER is None:
@@ -50,7 +47,11 @@ class VideoWriter:
         self._stream.width, self._stream.height = width, height
         # yuv444p keeps colours exact enough for perception; crf 18 is visually lossless.
         self._stream.pix_fmt = "yuv444p"
-        self._stream.options = {"crf": str(crf), "preset": "veryfast"}
+        # MB-tree off: x264's macroblock-tree rate control reads memory it never wrote, so with it
+        # the same frames encode to different bytes depending on what the heap held before
+        # (measured: an arena filled with 0xff before encoding changed the file and its decoded
+        # frames; tests/sim/test_video.py). Without it the file depends on the frames alone.
+        self._stream.options = {"crf": str(crf), "preset": "veryfast", "x264-params": "mbtree=0"}
         # One encoder thread: x264's frame threading makes the bytes depend on the thread count,
         # which defaults to the machine's cores; one thread gives the same file on any machine.
         self._stream.codec_context.thread_count = 1

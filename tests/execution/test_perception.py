@@ -31,11 +31,12 @@ def trained(tmp_path_factory):
 
 # Chosen from other seeds than the test's (21): with this fixture's setup (12 sessions of 4
 # participants at 96x72; fitted on two, validated on the third, scored on the fourth), dataset seeds
-# 22, 23 and 24 gave a balanced accuracy of 0.685, 0.505 and 0.499 (chance 1/3), and an accuracy of
-# 0.706, 0.576 and 0.487 against majority shares of 0.529, 0.515 and 0.500: two participants of three
-# sessions each are too few to beat the majority class on a participant nobody looked at, so only
-# the balanced accuracy is asserted, halfway between chance and the lowest measured.
-BALANCED_FLOOR = (1 / 3 + 0.499) / 2
+# 22, 23 and 24 gave a balanced accuracy of 0.733, 0.531 and 0.531 (chance 1/3), and an accuracy of
+# 0.735, 0.652 and 0.526 against majority shares of 0.529, 0.515 and 0.500 (measured on the videos
+# as encoded without x264's MB-tree, sim/video.py): two participants of three sessions each are too
+# few to beat the majority class on a participant nobody looked at every time, so only the balanced
+# accuracy is asserted, halfway between chance and the lowest measured.
+BALANCED_FLOOR = (1 / 3 + 0.531) / 2
 
 
 def test_the_classifiers_beat_chance_on_a_participant_unseen_in_training_and_selection(trained):

@@ -139,6 +139,9 @@ def test_a_wave_shows_as_motion_in_the_head_camera(dataset):
     assert waves >= 1
 
 
+# slow (15-20 s): in CI, tests/sim/test_interruption.py checks a two-worker run, killed and resumed,
+# against a one-worker one, byte for byte, and tests/execution/test_ray_executor.py one on Ray.
+@pytest.mark.slow
 def test_same_seed_same_dataset_whatever_the_workers(dataset, tmp_path):
     generate_greeting(tmp_path, episodes=6, participants=2, seed=11, width=128, height=96, workers=2,
                       progress=False)
