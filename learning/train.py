@@ -57,7 +57,7 @@ PERCEPTIONS = ("none", "srl")
 def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: Any | None = None,
                 report: Callable[[str], None] | None = None, policy: str = DEFAULT_POLICY,
                 perception: str = "none", perception_config: Any | None = None, features: bool = False,
-                features_config: Any | None = None) -> Path:
+                features_config: Any | None = None, segments: str | Path | None = None) -> Path:
     """Learn a ``policy`` (default the ITBN-RM) from the training groups of ``data_dir``; save it in ``out_dir``.
 
     The policy is trained into a fresh hidden folder beside ``out_dir``, which replaces ``out_dir``
@@ -71,6 +71,9 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     into ``out_dir/perception``: on the training groups less a validation share of them, whose
     windows then give the policy's observation probabilities (the fused classifiers' confusion),
     in place of the hand-set matrix. The held-out test groups are in neither.
+
+    ``segments``: a segments folder of ``data_dir`` (``tlfd segment``) whose segments replace the
+    dataset's own labels (:func:`learning.segmentation.io.with_segments`).
     """
     if perception not in PERCEPTIONS:
         raise ParameterError("perception", f"must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
@@ -79,9 +82,15 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
         raise UserError(f"the {policy} policy chooses from the video features: train them with it (features=True)")
     config = config if config is not None else cls.default_config()
     dataset = load_dataset(data_dir, task)
+    if segments is not None:
+        from learning.segmentation.io import read_header, with_segments
+
+        dataset = with_segments(dataset, segments)
     out = Path(out_dir)
     _check_replaceable(out)
     data = training_data(dataset, config.test_fraction, config.split_seed, Path(data_dir))
+    if segments is not None:
+        data.info["segments"] = {"folder": str(Path(segments).resolve()), "method": read_header(Path(segments))["method"]}
     if report is not None:
         failed = data.info["failed_episodes_left_out"]
         report(f"{task}: training on {len(data.train)} episodes" +

@@ -3,7 +3,7 @@
 Between packages: sim knows neither learning nor execution; learning reads datasets and never the
 simulator; only execution joins them; formats (the on-disk contract) and parallel (executors and
 output locks) know none of them. Inside learning: the core (intervals, the ITBN, datasets,
-configuration files) <- perception <- policies <- training and evaluation. Across the whole
+configuration files) <- perception <- segmentation <- policies <- training and evaluation. Across the whole
 project no two modules import each other, directly or through others, at any depth of their code
 (function-level imports too), counting the modules the policy registry loads by name.
 """
@@ -28,7 +28,7 @@ FORBIDDEN = {
     "learning": {"sim", "execution", "mujoco", "mink", "dm_control"},
 }
 # The layers inside learning/, lowest first; a module imports from its own layer or the ones below.
-LEARNING_LAYERS = ("core", "perception", "policies", "application")
+LEARNING_LAYERS = ("core", "perception", "segmentation", "policies", "application")
 APPLICATION = {"learning.train", "learning.evaluate"}
 
 
@@ -64,6 +64,8 @@ def learning_layer(module: str) -> str:
         return "policies"
     if module.startswith("learning.perception"):
         return "perception"
+    if module.startswith("learning.segmentation"):
+        return "segmentation"
     return "core"
 
 

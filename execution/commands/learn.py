@@ -30,6 +30,9 @@ def register(subparsers) -> None:
                        help="maxent and bc: the policy reads the top N ranked features (default 30)")
     train.add_argument("--data", type=Path, required=True, help="the dataset directory (with dataset.json)")
     train.add_argument("--out", type=output_dir, required=True, help="the model directory to write")
+    train.add_argument("--segments", type=Path, default=None, metavar="S",
+                       help="learn from the segments in S (a folder tlfd segment wrote from --data) instead of the "
+                            "dataset's own labels")
     train.add_argument("--perception", choices=("none", "srl"), default="none",
                        help="srl: also train TR-LfD's window classifiers (optical flow and audio CNN-LSTMs) from "
                             "the dataset's videos and sound, for --observer learned (default none)")
@@ -114,7 +117,8 @@ def run_train(args: argparse.Namespace) -> int:
     if policy_class(args.policy).needs_features and not args.features:
         raise UserError(f"--policy {args.policy} chooses from the video features: add --features")
     train_model(args.task, args.data, args.out, config, report=print, policy=args.policy,
-                perception=args.perception, features=args.features, features_config=features_config)
+                perception=args.perception, features=args.features, features_config=features_config,
+                segments=args.segments)
     return 0
 
 
