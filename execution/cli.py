@@ -28,6 +28,8 @@ COMMAND_MODULES = (
     "execution.commands.rollout",
     "execution.commands.validate",
     "execution.commands.reproduce",
+    "execution.commands.perturb",
+    "execution.commands.segment",
 )
 
 

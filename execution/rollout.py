@@ -53,6 +53,7 @@ from learning.policies.pretrained import ACTION_ENDS, PretrainedPolicy
 from execution.observers import observer_names
 from execution.runtime import EpisodeHook, ObserverSpec, Session
 from execution.tasks import get_runtime
+from sim.perturb import NO_PERTURBATION_SPEC, PerturbSpec, sample
 
 ROLLOUT_STREAM = 0xE7A1
 
@@ -120,6 +121,7 @@ class RolloutJob:
     time_limit_s: float | None = None
     grasp_slip: float = 0.0
     action_end: str = "reported"
+    perturb: PerturbSpec = NO_PERTURBATION_SPEC
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence) -> tuple[dict[str, Any], float]:
         began = time.perf_counter()
@@ -140,8 +142,13 @@ class RolloutJob:
                 options["time_limit_s"] = self.time_limit_s
             if self.grasp_slip > 0:
                 options["grasp_slip"] = self.grasp_slip
+            perturbation = sample(self.task, self.perturb, seed_seq)
+            if perturbation.active:
+                options["perturbation"] = perturbation
             record = runtime.run_episode(policy, index, seed_seq, self.observer, self.width, self.height,
                                          self.preset, self.render, hooks, **options)
+            if perturbation.active:
+                record["perturbation"] = perturbation.to_json()
         finally:
             if recorder is not None:
                 recorder.close()
@@ -188,7 +195,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
             observer_model: str | Path | None = None, report: Callable[[str], None] | None = None,
             executor: Executor | None = None, frame_drop: float = 0.0,
             time_limit_s: float | None = None, grasp_slip: float = 0.0,
-            action_end: str = "reported") -> dict[str, Any]:
+            action_end: str = "reported", perturb: PerturbSpec = NO_PERTURBATION_SPEC) -> dict[str, Any]:
     """Run ``episodes`` rollouts of the model in ``model_dir``; write ``out/eval_info.json``; return it.
 
     The episodes run on ``executor`` (default: ``workers`` local processes).
@@ -205,7 +212,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
     ``time_limit_s`` replaces the task's time limit; ``grasp_slip`` makes each grasp fail with
     that probability (tea: an injected fault, to measure recovery). ``action_end`` is how a window
     policy learns that its own action ended: ``"reported"`` by the executor, or ``"observed"`` in its
-    windows (TR-LfD's two modes).
+    windows (TR-LfD's two modes). ``perturb`` (:mod:`sim.perturb`) makes a harder world: each
+    episode draws its values from its seed, and its record in eval_info.json holds them.
     """
     model_dir, out = Path(model_dir), Path(out)
     rerun_path = Path(rerun_path) if rerun_path is not None else None
@@ -266,6 +274,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         settings["grasp_slip"] = grasp_slip
     if action_end != "reported":  # absent at the default, for the same reason
         settings["action_end"] = action_end
+    if perturb.active:
+        settings["perturb"] = perturb.to_json()
     with output_lock(out):
         remove_temporaries(out, out / ".episodes", out / "videos", parts)
         resumed = _finished_episodes(out / ".episodes", settings, episodes, parts)
@@ -273,7 +283,7 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         spec = ObserverSpec(observer, confusion, None if observer_model is None else str(observer_model), frame_drop)
         job = RolloutJob(task, str(model_dir), content, spec, width, height, preset, render,
                          str(parts) if parts else None, str(out / "videos") if video else None, recording_id,
-                         time_limit_s, grasp_slip, action_end)
+                         time_limit_s, grasp_slip, action_end, perturb)
 
         seeds = rollout_seeds(seed, episodes)
         records = {i: record for i, (record, _) in resumed.items()}
@@ -313,6 +323,8 @@ def rollout(task: str, model_dir: str | Path, episodes: int, out: str | Path, se
         }
         if action_end != "reported":
             info["action_end"] = action_end
+        if perturb.active:
+            info["perturb"] = perturb.to_json()
         info.update(runtime.summarise(per_episode))
         if video:
             info["video_paths"] = [f"videos/episode_{i:06d}.mp4" for i in range(episodes)]

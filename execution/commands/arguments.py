@@ -64,3 +64,21 @@ def executor_asked(args: argparse.Namespace) -> bool:
 def executor_from(args: argparse.Namespace) -> Executor:
     """The executor that ``--executor``, ``--workers`` and ``--address`` ask for."""
     return make_executor(args.executor, args.workers, args.address)
+
+
+def add_perturb_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--perturb SPEC`` and ``--perturb-file F.json`` (read back with :func:`perturb_from`)."""
+    parser.add_argument("--perturb", metavar="SPEC", default=None,
+                        help=f"a harder world for {what}: AXIS=LEVEL[,AXIS=LEVEL...] or all=LEVEL (then overrides, "
+                             "e.g. all=2,audio_noise=0), levels 0 (as without it, byte for byte) to 3; "
+                             "tlfd perturb list TASK names the axes")
+    parser.add_argument("--perturb-file", type=Path, metavar="F.json", default=None,
+                        help='custom ranges per axis: {"AXIS": {"PARAMETER": [LOW, HIGH]}}; each axis named is on '
+                             "with those ranges")
+
+
+def perturb_from(args: argparse.Namespace, task: str):
+    """The :class:`sim.perturb.PerturbSpec` that ``--perturb`` and ``--perturb-file`` ask for (checked)."""
+    from sim.perturb import parse_spec
+
+    return parse_spec(task, args.perturb, args.perturb_file)

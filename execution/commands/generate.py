@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from execution.commands.arguments import (add_executor_arguments, executor_from, non_negative_int, output_dir,
-                                          positive_int)
+from execution.commands.arguments import (add_executor_arguments, add_perturb_arguments, executor_from,
+                                          non_negative_int, output_dir, perturb_from, positive_int)
 from formats.dataset import ATTEMPTS_PER_SUCCESSFUL
 
 
@@ -33,6 +33,8 @@ def _common(parser: argparse.ArgumentParser, fps: int, width: int, height: int) 
     parser.add_argument("--height", type=positive_int, default=height, help=f"video height (default {height})")
     parser.add_argument("--preset", choices=("fast", "full"), default="fast",
                         help="rendering look; recorded in dataset.json (default fast)")
+    add_perturb_arguments(parser, "the demonstrations (dataset.json records the spec, each meta.json the values "
+                                  "drawn; a rerun must ask for the same)")
 
 
 def register(subparsers) -> None:
@@ -64,6 +66,9 @@ def run(args: argparse.Namespace) -> int:
     options = runtime.generate_options(args) if runtime is not None else {}
     if args.successful is not None:
         options["successful"] = True
+    perturb = perturb_from(args, args.task)
+    if perturb.active:
+        options["perturb"] = perturb
     metas = task.generate(args.out, args.successful or args.episodes, seed=args.seed, executor=executor_from(args),
                           fps=args.fps, width=args.width, height=args.height, preset=args.preset, **options)
     line, status = (runtime.generate_summary if runtime is not None else generate_summary)(args.out, metas)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import non_negative_int, positive_int
+from execution.commands.arguments import add_perturb_arguments, non_negative_int, perturb_from, positive_int
 
 
 
@@ -34,6 +34,7 @@ def register(subparsers) -> None:
         "--preset", choices=("fast", "full"), default="full",
         help="full: shadows, reflections, multisampling; fast: none of them (default full)",
     )
+    add_perturb_arguments(parser, "the still (drawn from --seed, 0 without it)")
     parser.set_defaults(func=run)
 
 
@@ -44,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out.suffix.lower() != ".png":
         raise UserError(f"--out must name a .png file, got {args.out}")
     path = render_still(args.scene, args.out, camera=args.camera, width=args.width,
-                        height=args.height, seed=args.seed, preset=args.preset)
+                        height=args.height, seed=args.seed, preset=args.preset,
+                        perturb=perturb_from(args, args.scene))
     print(path)
     return 0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from execution.commands.arguments import (add_executor_arguments, executor_from, non_negative_int, output_dir,
-                                          positive_int)
+from execution.commands.arguments import (add_executor_arguments, add_perturb_arguments, executor_from,
+                                          non_negative_int, output_dir, perturb_from, positive_int)
 
 
 def probability(text: str) -> float:
@@ -83,6 +83,8 @@ def register(subparsers) -> None:
     for name, runtime in runtimes().items():
         sub = task_parsers.add_parser(name, help=runtime.rollout_help, description=runtime.rollout_description)
         _common(sub, runtime, observers=observer_names())
+        add_perturb_arguments(sub, "the rollouts (each episode draws its values from its seed; eval_info.json "
+                                   "holds them)")
         sub.set_defaults(func=run)
 
 
@@ -91,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
     from execution.tasks import get_runtime
 
     faults = {fault: getattr(args, fault) for fault in get_runtime(args.task).rollout_faults}
+    perturb = perturb_from(args, args.task)
+    if perturb.active:
+        faults["perturb"] = perturb
     rollout(args.task, args.model, args.episodes, args.out, seed=args.seed, executor=executor_from(args),
             observer=args.observer, confusion_path=args.confusion, rerun_path=args.rerun, video=args.video,
             width=args.width, height=args.height, preset=args.preset, render=args.render,

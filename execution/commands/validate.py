@@ -39,8 +39,10 @@ def _report(problems: list[str]) -> int:
 
 def _dataset(root: Path, decode: bool) -> int:
     from formats.dataset import inspect_dataset
+    from sim.perturb import check_dataset
 
     dataset, problems = inspect_dataset(root, media="decode" if decode else "headers")
+    problems = problems + check_dataset(root)
     if problems or dataset is None:
         return _report(problems)
     frames = sum(int(e.meta.get("frames", 0)) for e in dataset.episodes)

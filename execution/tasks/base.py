@@ -72,7 +72,9 @@ class TaskRuntime(ABC):
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
         """One rollout under ``policy``; ``time_limit_s`` replaces :attr:`default_time_limit_s`, and each
-        of :attr:`rollout_faults` comes as a keyword. Returns its ``per_episode`` record (see
+        of :attr:`rollout_faults` comes as a keyword; so does ``perturbation`` (a
+        :class:`sim.perturb.Perturbation`) when ``tlfd rollout --perturb`` turns axes on, for a task
+        that declares them. Returns its ``per_episode`` record (see
         :func:`execution.runtime.episode_record`)."""
 
     def recorder(self, path: Path, recording_id: str, index: int) -> EpisodeHook:

@@ -32,6 +32,7 @@ from execution.perception_env import WAIT, PerceptionEnv
 from execution.observers import GroundTruth, TruthEvent
 from execution.runtime import EpisodeHook, FrameWindows, ObserverSpec, episode_record, run_episode
 from execution.tasks.base import TaskRuntime
+from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.tasks.greeting.protocol import (
     INVALID_COMBINATIONS, MODALITIES, RESPONSE_MODALITIES, ROBOT_ACTIONS, VALID_COMBINATIONS, Participant,
     SessionPlan, is_valid_response, sample_participants,
@@ -100,7 +101,8 @@ class GreetingSession:
     def __init__(self, scenario: GreetingScenario, behaviour_rng: np.random.Generator,
                  layout_rng: np.random.Generator, window_frames: int, stride_frames: int,
                  width: int = 64, height: int = 48, preset: str = "fast", render: bool = True,
-                 max_duration_s: float = 45.0, tail_s: float = 0.8, streams: tuple[str, ...] = ()):
+                 max_duration_s: float = 45.0, tail_s: float = 0.8, streams: tuple[str, ...] = (),
+                 perturbation: Perturbation = NO_PERTURBATION):
         self.scenario = scenario
         # The depth camera and the head's box, filmed with each frame for a policy that asks (the DRQN).
         self.streams = streams if render else ()
@@ -108,7 +110,8 @@ class GreetingSession:
         self.fps = PERCEPTION_FPS
         self.config = GreetingConfig(fps=PERCEPTION_FPS, width=width, height=height, preset=preset,
                                      max_prompts=scenario.max_prompts, render=render, max_duration_s=max_duration_s)
-        self.world = GreetingWorld(scenario.participant, scenario.plan, behaviour_rng, self.config, layout_rng)
+        self.world = GreetingWorld(scenario.participant, scenario.plan, behaviour_rng, self.config, layout_rng,
+                                   perturbation)
         self.windows = FrameWindows(PERCEPTION_FPS, window_frames, stride_frames)
         self.audio_samples = int(round(window_frames / PERCEPTION_FPS * SAMPLE_RATE))
         self.tail_s = tail_s
@@ -203,7 +206,8 @@ class GreetingSession:
 
 def run_greeting_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                          width: int = 64, height: int = 48, preset: str = "fast", render: bool = True,
-                         hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None) -> dict[str, Any]:
+                         hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None,
+                         perturbation: Perturbation = NO_PERTURBATION) -> dict[str, Any]:
     """One greeting rollout under ``policy``; returns its ``per_episode`` record.
 
     ``seed_seq`` gives the participant, the world's and the observer's randomness (four streams).
@@ -214,7 +218,7 @@ def run_greeting_episode(policy: PretrainedPolicy, index: int, seed_seq: np.rand
     session = GreetingSession(scenario, np.random.default_rng(behaviour_seq), np.random.default_rng(layout_seq),
                               spec.window_frames, spec.stride_frames, width, height, preset, render,
                               **({} if max_duration_s is None else {"max_duration_s": max_duration_s}),
-                              streams=policy.perception_streams)
+                              streams=policy.perception_streams, perturbation=perturbation)
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     plan = scenario.plan
     return episode_record(index, seed_seq, failure, trace, session.world.t, {
@@ -344,9 +348,10 @@ class GreetingRuntime(TaskRuntime):
 
     def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
-                    hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None) -> dict[str, Any]:
+                    hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None,
+                    perturbation: Perturbation = NO_PERTURBATION) -> dict[str, Any]:
         return run_greeting_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks,
-                                    time_limit_s)
+                                    time_limit_s, perturbation)
 
     def extra_views(self, root: str) -> list[Any]:
         """With learned perception: each modality's probability of each class, window by window."""

@@ -38,6 +38,7 @@ from execution.perception_env import WAIT, PerceptionEnv
 from execution.observers import GroundTruth, TruthEvent
 from execution.runtime import EpisodeHook, FrameWindows, ObserverSpec, episode_record, run_episode
 from execution.tasks.base import TaskRuntime
+from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.rendering import SceneRenderer
 from sim.tasks.tea.dataset import CAMERA
 from sim.tasks.tea.task import SUBTASKS, allowed_orders, is_allowed
@@ -55,10 +56,12 @@ class TeaSession:
                  stride_frames: int, width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
                  max_duration_s: float = 300.0, tail_s: float = 0.5, camera: str = CAMERA,
                  stop_on_failure: bool = True, grasp_slip: float = 0.0,
-                 fault_rng: np.random.Generator | None = None):
+                 fault_rng: np.random.Generator | None = None, perturbation: Perturbation = NO_PERTURBATION):
         self.fps = PERCEPTION_FPS
         self.stop_on_failure = stop_on_failure
-        self.world = TeaWorld(layout_rng, rng, grasp_slip=grasp_slip, fault_rng=fault_rng)
+        self.world = TeaWorld(layout_rng, rng, grasp_slip=grasp_slip, fault_rng=fault_rng, perturbation=perturbation)
+        self.perturbation = perturbation
+        self._frames = 0
         self.initial_object_poses = self.world.object_poses()
         self.renderer = SceneRenderer(self.world.model, width, height, preset) if render else None
         self.camera = camera
@@ -107,7 +110,10 @@ class TeaSession:
         while True:
             t = windows.next_frame_time()
             self._run_until(t)
-            frame = self.renderer.rgb(self.world.data, self.camera) if self.renderer is not None else None
+            frame = None
+            if self.renderer is not None:
+                frame = self.perturbation.frame(self.renderer.rgb(self.world.data, self.camera), self._frames)
+                self._frames += 1
             for sink in self.frame_sinks:
                 sink(t, frame)
             self.last_frame = frame
@@ -184,7 +190,7 @@ class TeaSession:
 def run_tea_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
                     hooks: Sequence[EpisodeHook] = (), max_duration_s: float | None = None,
-                    grasp_slip: float = 0.0) -> dict[str, Any]:
+                    grasp_slip: float = 0.0, perturbation: Perturbation = NO_PERTURBATION) -> dict[str, Any]:
     """One tea rollout under ``policy``; returns its ``per_episode`` record.
 
     ``seed_seq`` gives the placement, the world's, the observer's and the injected faults'
@@ -196,7 +202,7 @@ def run_tea_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.Se
                          spec.stride_frames, width, height, preset, render,
                          TeaMakingEnv.max_duration_s if max_duration_s is None else max_duration_s,
                          stop_on_failure=policy.inputs != "frames", grasp_slip=grasp_slip,
-                         fault_rng=np.random.default_rng(fault_seq))
+                         fault_rng=np.random.default_rng(fault_seq), perturbation=perturbation)
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     world = session.world
     errors = [[r.tracking_error_mean_m, r.tracking_error_max_m] for r in session.results if r.end_s > r.start_s]
@@ -301,9 +307,9 @@ class TeaRuntime(TaskRuntime):
     def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None,
-                    grasp_slip: float = 0.0) -> dict[str, Any]:
+                    grasp_slip: float = 0.0, perturbation: Perturbation = NO_PERTURBATION) -> dict[str, Any]:
         return run_tea_episode(policy, index, seed_seq, observer, width, height, preset, render, hooks, time_limit_s,
-                               grasp_slip)
+                               grasp_slip, perturbation)
 
     def summarise(self, per_episode: list[dict[str, Any]]) -> dict[str, Any]:
         """The orders the rollouts performed (each with its successes), and how often a failed skill

@@ -39,6 +39,7 @@ class TaskDefinition:
     generator: str
     fps: int  # the demonstration camera's rate
     size: tuple[int, int]  # the demonstration camera's default width and height
+    perturbations: str = ""  # "module:NAME" of the task's tuple of sim.perturb.Axis; "": it declares none
 
     def build_spec(self, rng: Any = None) -> Any:
         """The task's scene as an ``mujoco.MjSpec`` (randomised by ``rng``, nominal without)."""

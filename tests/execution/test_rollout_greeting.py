@@ -199,3 +199,21 @@ def test_the_observed_action_end_mode_runs_and_is_recorded_beside_the_reported_d
     assert [e["actions"][0] for e in observed["per_episode"]] == ["sd", "sd"]
     with pytest.raises(UserError, match="--action-end must be one of"):
         rollout("greeting", model_dir, 1, tmp_path / "bad", progress=False, action_end="guessed", **SMALL)
+
+
+def test_the_oracle_still_succeeds_at_every_axis_on_level_3_and_eval_info_holds_the_values(model_dir, tmp_path):
+    """A perturbation must keep the task doable: the protocol, followed from the ground truth,
+    still ends every session right, with the participant answering late and the room loud."""
+    from sim.perturb import parse_spec
+
+    # The oracle reads the ground truth, not the frames: no camera (the visual axes' cost is not the point).
+    plain = rollout("greeting", model_dir, 4, tmp_path / "plain", seed=11, progress=False, render=False)
+    hard = rollout("greeting", model_dir, 4, tmp_path / "hard", seed=11, progress=False, render=False,
+                   perturb=parse_spec("greeting", "all=3"))
+    assert plain["aggregated"]["pc_success"] == hard["aggregated"]["pc_success"] == 100.0
+    assert "perturb" not in plain and hard["perturb"]["levels"]["latency"] == 3
+    values = [e["perturbation"]["values"] for e in hard["per_episode"]]
+    assert all(3.0 <= v["audio_noise"]["snr_db"] + 2 <= 12.0 and 0.7 <= v["latency"]["shift_s"] <= 1.2 for v in values)
+    late = [h["response_times_s"][0] - p["response_times_s"][0] for p, h in zip(plain["per_episode"], hard["per_episode"])
+            if p["response_times_s"] and h["response_times_s"]]
+    assert late and all(delay > 0.5 for delay in late), late

@@ -46,6 +46,9 @@ def _folds(out) -> dict[str, dict]:
     return folds
 
 
+# slow (about 25 s): in CI, tests/execution/test_ray_executor.py checks that the same executor gives the
+# same datasets and rollouts on Ray as in local processes; the folds' local path runs in test_drqn.
+@pytest.mark.slow
 def test_the_loo_folds_are_the_same_on_ray_as_one_after_another(ray_session, drqn, tmp_path):
     model, data = drqn
     base = ["evaluate", "greeting", "--loo", "--model", str(model), "--data", str(data)]

@@ -194,6 +194,10 @@ def test_a_sub_task_that_fails_before_it_starts_has_no_segment_one_that_stops_ha
                                                                     ("add_water", 15.416, 17.2)]
 
 
+# slow (20-40 s: five sub-tasks of real tea physics): in CI, the tests above write failed
+# episodes from injected failures, and tests/execution/test_failed_demonstrations_cli.py takes
+# slipping grasps through generate, validate, train and evaluate.
+@pytest.mark.slow
 def test_the_reported_failure_writes_a_dataset_that_validates_and_is_left_out(tmp_path):
     """The issue's episode 4 (``--order varied --seed 555001``: add_sugar knocks the milk jug over
     and add_milk's precondition fails), made alone, small, into a dataset of its own."""

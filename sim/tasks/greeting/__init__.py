@@ -19,4 +19,5 @@ TASK = TaskDefinition(
     generator="sim.tasks.greeting.dataset:generate_greeting",
     fps=15,
     size=(640, 480),
+    perturbations="sim.tasks.greeting.perturbations:AXES",
 )

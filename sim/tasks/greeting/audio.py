@@ -112,17 +112,55 @@ def synthesize(text: str, voice: Voice, rng: np.random.Generator, duration_s: fl
     return out.astype(np.float32)
 
 
+@dataclass(frozen=True)
+class RoomAcoustics:
+    """A harder room (the greeting's acoustic perturbation axes): added background noise at
+    ``snr_db`` to a speech level of ``speech_rms``, and reverberation of every sound with a
+    reverberation time ``rt60_s`` (0: none). ``seed`` draws the noise and the room's response."""
+
+    speech_rms: float
+    snr_db: float | None = None
+    rt60_s: float = 0.0
+    seed: int = 0
+
+    def impulse_response(self) -> np.ndarray:
+        """A room's response: the direct sound, then exponentially decaying diffuse noise that
+        falls 60 dB in ``rt60_s`` (a standard late-reverberation model, written here with numpy)."""
+        n = int(self.rt60_s * SAMPLE_RATE)
+        rng = np.random.default_rng([self.seed, 1])
+        tail = rng.normal(0, 1, n) * np.exp(-6.91 * np.arange(n) / max(n, 1))
+        tail[: int(0.005 * SAMPLE_RATE)] = 0.0  # the first reflections come after 5 ms
+        response = np.concatenate([[1.0], 0.3 * tail / np.sqrt(max(np.sum(tail ** 2), 1e-12))])
+        return response.astype(np.float32)
+
+    def noise(self, n: int) -> np.ndarray:
+        """Background noise (babble-like low-frequency rumble with hiss) at the asked SNR."""
+        white = np.random.default_rng([self.seed, 2]).normal(0, 1, n)
+        shaped = lfilter([0.05], [1.0, -0.9], white) * 3.0 + 0.3 * white
+        rms = self.speech_rms / 10 ** (self.snr_db / 20)
+        return (shaped * rms / (np.sqrt(np.mean(shaped ** 2)) + 1e-12)).astype(np.float32)
+
+
 class SoundTrack:
     """A session's audio: utterances placed at their times over seeded background noise."""
 
-    def __init__(self, duration_s: float, noise_level: float, rng: np.random.Generator):
+    def __init__(self, duration_s: float, noise_level: float, rng: np.random.Generator,
+                 acoustics: RoomAcoustics | None = None):
         n = int(np.ceil(duration_s * SAMPLE_RATE))
         white = rng.normal(0, 1, n)
         # Room noise: mostly low-frequency (a one-pole low-pass) with a little hiss.
         self.samples = (lfilter([0.05], [1.0, -0.95], white) * 2.0 + 0.2 * white) * noise_level
         self.samples = self.samples.astype(np.float32)
+        self.acoustics = acoustics
+        self._response = acoustics.impulse_response() if acoustics is not None and acoustics.rt60_s > 0 else None
+        if acoustics is not None and acoustics.snr_db is not None:
+            self.samples += acoustics.noise(n)
 
     def add(self, waveform: np.ndarray, start_s: float) -> None:
+        if self._response is not None:
+            from scipy.signal import fftconvolve
+
+            waveform = fftconvolve(waveform, self._response).astype(np.float32)
         i = int(round(start_s * SAMPLE_RATE))
         end = min(len(self.samples), i + len(waveform))
         if end > i:

@@ -25,6 +25,7 @@ from formats.dataset import DatasetHeader
 from formats.errors import UserError
 from parallel.executors import Executor
 from sim.generation import generate
+from sim.perturb import NO_PERTURBATION_SPEC, PerturbSpec, sample
 from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
 from sim.tasks.greeting.session import GreetingConfig, run_demonstration
@@ -66,6 +67,7 @@ class GreetingEpisode:
     study: GreetingStudy
     config: GreetingConfig
     depth: bool = False  # also write the depth camera's stream and the head's box in each frame
+    perturb: PerturbSpec = NO_PERTURBATION_SPEC  # --perturb: each episode draws its values from its seed
 
     def __call__(self, index: int, seed_seq: np.random.SeedSequence, folder: Path) -> dict[str, Any]:
         participant = self.study.participants[index % len(self.study.participants)]
@@ -74,11 +76,12 @@ class GreetingEpisode:
         rng, layout_rng = np.random.default_rng(behaviour_seq), np.random.default_rng(layout_seq)
         boxes: list[tuple[int, int, int, int]] = []
         cfg = self.config
+        perturbation = sample("greeting", self.perturb, seed_seq)
         with VideoWriter(folder / "video.mp4", cfg.fps, cfg.width, cfg.height) as video, \
                 (DepthWriter(folder / "depth.npz", cfg.width, cfg.height) if self.depth else nullcontext()) as depth:
             record = run_demonstration(participant, plan, rng, cfg, layout_rng, frame_sink=video.write,
                                        depth_sink=None if depth is None else depth.write,
-                                       head_box_sink=boxes.append if self.depth else None)
+                                       head_box_sink=boxes.append if self.depth else None, perturbation=perturbation)
         if self.depth:
             # The head camera's projection of the participant's head: the DRQN's face crop reads it
             # as data, since opencv's wheel here ships no face detector model.
@@ -108,6 +111,7 @@ class GreetingEpisode:
             "video": "video.mp4",
             "depth": "depth.npz" if self.depth else None,
             "head_boxes": "head_boxes.json" if self.depth else None,
+            **({"perturbation": perturbation.to_json()} if perturbation.active else {}),
         }
 
 
@@ -115,14 +119,17 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
                       fps: int = 15, width: int = 640, height: int = 480, max_prompts: int = 1,
                       compliant_share: float = STUDY_COMPLIANT_SHARE, preset: str = "fast",
                       progress: bool = True, executor: Executor | None = None,
-                      depth: bool = False, successful: bool = False) -> list[dict[str, Any]]:
+                      depth: bool = False, successful: bool = False,
+                      perturb: PerturbSpec = NO_PERTURBATION_SPEC) -> list[dict[str, Any]]:
     """Generate (or complete) a greeting dataset at ``out``; returns every episode's meta.
 
     The sessions run on ``executor`` (default: ``workers`` local processes). ``depth`` also
     writes each episode's ``depth.npz`` (the depth camera to the robot's left, uint16 millimetres,
     one frame per video frame) and ``head_boxes.json`` (the participant's head in each video frame).
     ``successful``: ``episodes`` counts the successful sessions (``dataset.json`` says so); every
-    session succeeds (the operator follows the protocol), so none is added to the study's plan."""
+    session succeeds (the operator follows the protocol), so none is added to the study's plan.
+    ``perturb`` (:mod:`sim.perturb`) makes a harder room; ``dataset.json`` records it when any
+    axis is on, and each episode's ``meta.json`` its values."""
     if max_prompts < 0:
         raise UserError(f"--max-prompts must be >= 0, got {max_prompts}")
     if fps < 1:
@@ -141,7 +148,8 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
         successful=episodes if successful else None,
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
                "audio_sample_rate": SAMPLE_RATE, "depth": depth,
-               **({"depth_camera": config.depth_camera} if depth else {})},
+               **({"depth_camera": config.depth_camera} if depth else {}),
+               **({"perturb": perturb.to_json()} if perturb.active else {})},
     )
-    return generate(header, out, GreetingEpisode(study, config, depth), workers=workers, progress=progress,
+    return generate(header, out, GreetingEpisode(study, config, depth, perturb), workers=workers, progress=progress,
                     executor=executor)

@@ -156,8 +156,12 @@ class ParticipantBehaviour:
     robot, blinks.
     """
 
-    def __init__(self, participant: Participant, plan: SessionPlan, rng: np.random.Generator):
+    def __init__(self, participant: Participant, plan: SessionPlan, rng: np.random.Generator,
+                 latency_shift_s: float = 0.0, duration_scale: float = 1.0):
         self.participant, self.plan, self.rng = participant, plan, rng
+        # The latency perturbation axis: a response later than this participant's habit, and
+        # shorter or longer (0 and 1: as the participant is).
+        self.latency_shift_s, self.duration_scale = latency_shift_s, duration_scale
         self.actions_seen = 0
         self.response_start: float | None = None
         self.response_end: float | None = None
@@ -177,6 +181,9 @@ class ParticipantBehaviour:
             p = self.participant
             latency = float(np.clip(self.rng.normal(p.latency_mean_s, p.latency_sd_s), 0.3, 2.5))
             duration = float(np.clip(self.rng.normal(p.response_mean_s, 0.25), 0.9, 2.6))
+            if self.latency_shift_s or self.duration_scale != 1.0:
+                latency += self.latency_shift_s
+                duration = max(0.6, duration * self.duration_scale)
             self.response_start = t + latency
             self.response_end = self.response_start + duration
 

@@ -9,7 +9,7 @@ demonstrator), and the closed loop drives the same world with a learned policy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -19,13 +19,16 @@ import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
 from formats.dataset import Segment
+from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.rendering import SceneRenderer
 from sim.tasks.greeting import scene as scene_defs
 from sim.tasks.greeting.protocol import (
     ACTORS, Operator, Participant, ParticipantBehaviour, SessionPlan, action_duration, is_valid_response,
     utterance,
 )
-from sim.tasks.greeting.audio import ROBOT_VOICE, SoundTrack, greeting_words, synthesize, utterance_duration
+from sim.tasks.greeting.audio import (ROBOT_VOICE, RoomAcoustics, SoundTrack, Voice, greeting_words, synthesize,
+                                      utterance_duration)
+from sim.tasks.greeting.perturbations import BYSTANDER_BODY, bystander_position
 from sim.tasks.joint_motion import load_motions
 
 MOTIONS_DIR = Path(__file__).parent / "motions"  # the robot's keyframe gestures, as data
@@ -74,21 +77,63 @@ class SessionRecord:
     response: tuple[float, float] | None
 
 
+# The second voice of the room's acoustic axis: an adult talking nearby (lower and louder than a child).
+SECOND_VOICE = Voice(pitch_hz=125.0, formant_scale=0.92, breathiness=0.04, loudness=0.3)
+SECOND_VOICE_WORDS = ("did you see the game last night", "we should order lunch soon", "i will call you back later",
+                      "the bus was late again this morning", "can you pass me that folder")
+
+
+def _acoustics(perturbation: Perturbation, participant: Participant) -> RoomAcoustics | None:
+    """The room of the acoustic axes, or None (the room as it is) when both are off."""
+    noise, reverb = perturbation.values.get("audio_noise"), perturbation.values.get("reverberation")
+    if noise is None and reverb is None:
+        return None
+    # The participant's speech RMS: synthesize() scales every utterance to loudness / 2.
+    return RoomAcoustics(speech_rms=participant.voice.loudness * 0.5,
+                         snr_db=None if noise is None else noise["snr_db"],
+                         rt60_s=0.0 if reverb is None else reverb["rt60_s"],
+                         seed=(noise or reverb)["seed"])
+
+
+def _add_second_voice(audio: SoundTrack, perturbation: Perturbation, participant: Participant,
+                      duration_s: float) -> None:
+    values = perturbation.values.get("second_voice")
+    if not values or not values["utterances"]:
+        return
+    rng = np.random.default_rng([values["seed"], 3])
+    gain = 10 ** (values["level_db"] / 20) * participant.voice.loudness / SECOND_VOICE.loudness
+    for _ in range(values["utterances"]):
+        words = SECOND_VOICE_WORDS[int(rng.integers(len(SECOND_VOICE_WORDS)))]
+        audio.add(synthesize(words, SECOND_VOICE, rng) * gain, float(rng.uniform(0.0, duration_s)))
+
+
 class GreetingWorld:
     """The simulated room: NAO, one participant in one session, and the microphone."""
 
     def __init__(self, participant: Participant, plan: SessionPlan, rng: np.random.Generator,
-                 config: GreetingConfig, layout_rng: np.random.Generator | None = None):
+                 config: GreetingConfig, layout_rng: np.random.Generator | None = None,
+                 perturbation: Perturbation = NO_PERTURBATION):
         self.participant, self.plan, self.config, self.rng = participant, plan, config, rng
+        self.perturbation = perturbation
         appearance = scene_defs.sample_appearance(np.random.default_rng(participant.appearance_seed))
+        if "body" in perturbation.values:
+            appearance = replace(appearance, height_m=appearance.height_m * perturbation.value("body", "scale", 1.0))
         spec = scene_defs.build_greeting_spec(layout_rng, appearance=appearance)
+        perturbation.edit_spec(spec)
         self.model = spec.compile()
+        perturbation.edit_model(self.model)
+        bystander = perturbation.values.get("bystander")
+        self._bystander = (bystander, int(self.model.body_mocapid[self.model.body(BYSTANDER_BODY).id])) if bystander else None
+        self._frames = 0
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("home").id)
         mujoco.mj_forward(self.model, self.data)
         self.t = 0.0
-        self.behaviour = ParticipantBehaviour(participant, plan, rng)
-        self.audio = SoundTrack(config.max_duration_s + 5.0, config.noise_level * float(rng.uniform(0.5, 2.0)), rng)
+        self.behaviour = ParticipantBehaviour(participant, plan, rng, perturbation.value("latency", "shift_s", 0.0),
+                                              perturbation.value("latency", "duration", 1.0))
+        self.audio = SoundTrack(config.max_duration_s + 5.0, config.noise_level * float(rng.uniform(0.5, 2.0)), rng,
+                                _acoustics(perturbation, participant))
+        _add_second_voice(self.audio, perturbation, participant, config.max_duration_s)
         self.actions: list[RobotAction] = []
         self._speech_added = False
         self._steps_per_control = max(1, int(round(1.0 / (CONTROL_HZ * self.model.opt.timestep))))
@@ -175,6 +220,8 @@ class GreetingWorld:
             self.data.ctrl[ctrl_ids] = self._robot_targets()
             for name, value in self._participant_targets().items():
                 self.data.ctrl[self.model.actuator(name).id] = value
+            if self._bystander is not None:
+                self.data.mocap_pos[self._bystander[1]] = bystander_position(self._bystander[0], self.t)
             for _ in range(self._steps_per_control):
                 mujoco.mj_step(self.model, self.data)
             self.t = round(self.t + self._steps_per_control * dt, 9)
@@ -183,7 +230,9 @@ class GreetingWorld:
 
     def render(self) -> np.ndarray:
         self._blink()
-        return self._renderer.rgb(self.data, self.config.camera)
+        frame = self.perturbation.frame(self._renderer.rgb(self.data, self.config.camera), self._frames)
+        self._frames += 1
+        return frame
 
     def render_depth(self) -> np.ndarray:
         """The depth camera's frame now: uint16 millimetres, ``(height, width)`` (0 m to 65.5 m)."""
@@ -204,7 +253,8 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
                       config: GreetingConfig, layout_rng: np.random.Generator | None = None,
                       frame_sink: Callable[[np.ndarray], None] | None = None,
                       depth_sink: Callable[[np.ndarray], None] | None = None,
-                      head_box_sink: Callable[[tuple[int, int, int, int]], None] | None = None) -> SessionRecord:
+                      head_box_sink: Callable[[tuple[int, int, int, int]], None] | None = None,
+                      perturbation: Perturbation = NO_PERTURBATION) -> SessionRecord:
     """One session driven by the human operator (the demonstrator), filmed at ``config.fps``.
 
     Frames go to ``frame_sink`` as they are rendered (a video writer, say) and are never kept,
@@ -212,8 +262,9 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
     (``SessionRecord.frame_count``). ``config.render=False`` skips rendering altogether. With
     ``depth_sink`` the depth camera's frame of each instant goes there too, and with
     ``head_box_sink`` the head's box in the head camera's frame (:meth:`GreetingWorld.head_box`).
+    ``perturbation`` makes the room harder (:mod:`sim.tasks.greeting.perturbations`).
     """
-    world = GreetingWorld(participant, plan, rng, config, layout_rng)
+    world = GreetingWorld(participant, plan, rng, config, layout_rng, perturbation)
     operator = Operator(config.max_prompts, rng)
     frame_count = 0
     frame_dt = 1.0 / config.fps

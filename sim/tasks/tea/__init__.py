@@ -19,4 +19,5 @@ TASK = TaskDefinition(
     generator="sim.tasks.tea.dataset:generate_tea",
     fps=10,
     size=(224, 224),
+    perturbations="sim.tasks.tea.perturbations:AXES",
 )

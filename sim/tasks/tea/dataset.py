@@ -17,6 +17,7 @@ episode's own that nothing else draws from); at the default 0 nothing is drawn.
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -28,6 +29,7 @@ from formats.dataset import DatasetHeader, Segment
 from formats.errors import ParameterError, UserError
 from parallel.executors import Executor
 from sim.generation import generate
+from sim.perturb import NO_PERTURBATION_SPEC, PerturbSpec, sample
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
 if TYPE_CHECKING:
@@ -69,6 +71,7 @@ class TeaConfig:
     rerun_parts: str | None = None  # folder for per-episode rerun part files, when --rerun is given
     subtasks: int = len(SUBTASKS)  # perform only the first N sub-tasks of each order (quick looks, tests)
     grasp_slip: float = 0.0  # probability that a grasp slips (an injected fault, for tests)
+    perturb: PerturbSpec = NO_PERTURBATION_SPEC  # --perturb: each episode draws its values from its seed
 
 
 def _segment_agrees(segment: Segment, effect_time: float | None) -> bool:
@@ -107,7 +110,10 @@ class TeaEpisode:
         # The fault's seed is the episode's third child: the first two, and so the demonstration
         # without faults, stay as they are.
         faults = np.random.default_rng(seed_seq.spawn(1)[0]) if cfg.grasp_slip else None
-        world = TeaWorld(np.random.default_rng(layout_seq), rng, grasp_slip=cfg.grasp_slip, fault_rng=faults)
+        perturbation = sample("tea", cfg.perturb, seed_seq)
+        world = TeaWorld(np.random.default_rng(layout_seq), rng, grasp_slip=cfg.grasp_slip, fault_rng=faults,
+                         perturbation=perturbation)
+        speed, pause = perturbation.value("timing", "speed", 1.0), perturbation.value("timing", "pause", 1.0)
         initial_poses = world.object_poses()
         renderer = SceneRenderer(world.model, cfg.width, cfg.height, cfg.preset)
         recorder = None
@@ -116,6 +122,9 @@ class TeaEpisode:
 
             recorder = EpisodeRecorder(Path(cfg.rerun_parts) / f"{index:06d}.rrd", "temporal-lfd",
                                        f"tea-dataset-{self.dataset_seed}", f"episodes/{index:06d}")
+            if perturbation.active:  # the values this episode drew, as a document beside its frames
+                recorder.document(0.0, "perturbation", "```json\n" + json.dumps(perturbation.to_json(), indent=1)
+                                  + "\n```")
         frame_dt = 1.0 / cfg.fps
         frames = 0
 
@@ -123,7 +132,7 @@ class TeaEpisode:
             # Frame k shows the state at the first control tick at or after k / fps.
             nonlocal frames
             while frames * frame_dt <= t + 1e-9:
-                image = renderer.rgb(world.data, CAMERA)
+                image = perturbation.frame(renderer.rgb(world.data, CAMERA), frames)
                 video.write(image)
                 if depth is not None:
                     depth.write(np.round(renderer.depth(world.data, CAMERA) * 1000).astype(np.uint16))
@@ -141,9 +150,12 @@ class TeaEpisode:
             with (VideoWriter(folder / "video.mp4", cfg.fps, cfg.width, cfg.height) as video,
                   (DepthWriter(folder / "depth.npz", cfg.width, cfg.height) if cfg.depth else nullcontext()) as depth):
                 on_tick(world.t)
-                world.idle(float(rng.uniform(*person.pause_s)), on_tick)
+                world.idle(float(rng.uniform(*person.pause_s)) * pause, on_tick)
                 for label in order:
-                    style = SkillStyle(speed=float(np.clip(rng.normal(person.speed, 0.04), 0.8, 1.25)),
+                    pace = float(np.clip(rng.normal(person.speed, 0.04), 0.8, 1.25))
+                    if speed != 1.0:  # the timing axis: the skill's speed scaled, from 0.7x to 1.4x in all
+                        pace = float(np.clip(pace * speed, 0.7, 1.4))
+                    style = SkillStyle(speed=pace,
                                        tremor_m=person.tremor_m, tremor_hz=float(rng.uniform(4.0, 8.0)))
                     styles.append(asdict(style))
                     if recorder is not None:
@@ -155,7 +167,7 @@ class TeaEpisode:
                         recorder.scalar(result.end_s, "tracking_error_mean_mm", result.tracking_error_mean_m * 1e3)
                     if not result.success:
                         break
-                    world.idle(float(rng.uniform(*person.pause_s)), on_tick)
+                    world.idle(float(rng.uniform(*person.pause_s)) * pause, on_tick)
         finally:
             renderer.close()
             if recorder is not None:
@@ -193,6 +205,7 @@ class TeaEpisode:
             "frames": frames,
             "video": "video.mp4",
             "depth": "depth.npz" if cfg.depth else None,
+            **({"perturbation": perturbation.to_json()} if perturbation.active else {}),
         }
 
 
@@ -201,13 +214,14 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
                  preset: str = "fast", depth: bool = False, rerun_path: str | Path | None = None,
                  subtasks: int = len(SUBTASKS), progress: bool = True,
                  executor: Executor | None = None, successful: bool = False,
-                 grasp_slip: float = 0.0) -> list[dict[str, Any]]:
+                 grasp_slip: float = 0.0, perturb: PerturbSpec = NO_PERTURBATION_SPEC) -> list[dict[str, Any]]:
     """Generate (or complete) a tea-making dataset at ``out``; returns every episode's meta.
 
     The demonstrations run on ``executor`` (default: ``workers`` local processes). ``successful``:
     ``episodes`` counts the successful demonstrations, and as many more are made as fail
     (:func:`sim.generation.generate`). ``grasp_slip`` injects failures (see the module docstring);
-    ``dataset.json`` records it when it is not 0."""
+    ``dataset.json`` records it when it is not 0. ``perturb`` (:mod:`sim.perturb`) makes a harder
+    world; ``dataset.json`` records it when any axis is on, and each episode's ``meta.json`` its values."""
     from sim.rendering import check_size
     from sim.scenes import load_scene
 
@@ -224,12 +238,14 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
     people = Demonstrator.sample(demonstrators, np.random.default_rng(np.random.SeedSequence([seed, 0x7EA])))
     parts = out / ".rerun" if rerun_path else None
     config = TeaConfig(fps=fps, width=width, height=height, preset=preset, order=order, depth=depth,
-                       rerun_parts=str(parts) if parts else None, subtasks=subtasks, grasp_slip=grasp_slip)
+                       rerun_parts=str(parts) if parts else None, subtasks=subtasks, grasp_slip=grasp_slip,
+                       perturb=perturb)
     header = DatasetHeader(
         task="tea", labels=SUBTASKS, actors=ACTORS, fps=fps, width=width, height=height, cameras=(CAMERA,),
         render_preset=preset, seed=seed, episodes=episodes, successful=episodes if successful else None,
         extra={"order": order, "demonstrators": [asdict(p) for p in people], "depth": depth,
-               "subtasks": subtasks, **({"grasp_slip": grasp_slip} if grasp_slip else {})},
+               "subtasks": subtasks, **({"grasp_slip": grasp_slip} if grasp_slip else {}),
+               **({"perturb": perturb.to_json()} if perturb.active else {})},
     )
     metas = generate(header, out, TeaEpisode(tuple(people), config, seed), workers=workers, progress=progress,
                      executor=executor)

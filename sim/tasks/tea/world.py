@@ -54,7 +54,9 @@ import numpy as np
 
 from sim.tasks.joint_motion import minimum_jerk
 from sim.tasks.tea.keyframes import HOME_FRAME, KeyframeTrajectory, keyframe_start_times, load_skill
+from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.tasks.tea.effects import TeaEffects
+from sim.tasks.tea.perturbations import OCCLUDER_BODY, occluder_position
 from sim.tasks.tea.scene import (
     ARMS,
     GRIPPER_CLOSED,
@@ -199,12 +201,18 @@ class TeaWorld:
 
     def __init__(self, layout_rng: np.random.Generator | None = None, rng: np.random.Generator | None = None,
                  tracker_config: TrackerConfig = TrackerConfig(), grasp_slip: float = 0.0,
-                 fault_rng: np.random.Generator | None = None):
+                 fault_rng: np.random.Generator | None = None, perturbation: Perturbation = NO_PERTURBATION):
         if not 0.0 <= grasp_slip <= 1.0:
             raise ValueError(f"grasp_slip {grasp_slip} outside 0 .. 1")
         self.grasp_slip = grasp_slip
         self._fault_rng = fault_rng if fault_rng is not None else np.random.default_rng(1)
-        self.model = build_tea_spec(layout_rng).compile()
+        spec = build_tea_spec(layout_rng)
+        perturbation.edit_spec(spec)
+        self.model = spec.compile()
+        perturbation.edit_model(self.model)
+        self.perturbation = perturbation
+        occluder = perturbation.values.get("occluder")
+        self._occluder = (occluder, int(self.model.body_mocapid[self.model.body(OCCLUDER_BODY).id])) if occluder else None
         self.data = mujoco.MjData(self.model)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.dt = 1.0 / self.CONTROL_HZ
@@ -319,6 +327,8 @@ class TeaWorld:
             if failure is None and tick % per_solve == 0:
                 failure = self._solve_interval(skill, elapsed)
         self._ctrl[self._actuators] = self._interval.command_row(tick + 1, per_solve)  # for the tick's end
+        if self._occluder is not None:
+            self.data.mocap_pos[self._occluder[1]] = occluder_position(self._occluder[0], self.data.time)
         mujoco.mj_step(self.model, self.data, self.PHYSICS_STEPS_PER_TICK)
         self._tick = tick = tick + 1
         if skill is not None:
