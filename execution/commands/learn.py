@@ -56,14 +56,15 @@ def register(subparsers) -> None:
     )
     evaluate.add_argument("task", choices=names, help="the task of the model and the dataset")
     evaluate.add_argument("--model", type=Path, required=True, help="the model directory written by tlfd train")
-    evaluate.add_argument("--data", type=Path, required=True, help="the dataset directory to replay")
+    evaluate.add_argument("--data", type=Path, default=None,
+                          help="the dataset directory to replay (needed by every mode but --stress)")
     evaluate.add_argument("--observations", choices=OBSERVATION_MODES, default="oracle",
                           help="window observations from the labels exactly, or through a confusion matrix "
                                "(default oracle)")
     evaluate.add_argument("--confusion", type=Path, default=None,
                           help="JSON confusion matrix {true: {observed: p}} over ROBOT, HUMAN, NULL for noisy "
                                "observations (default: about 5%% of windows wrong)")
-    evaluate.add_argument("--seed", type=non_negative_int, default=0, help="seed of the noisy observations (default 0)")
+    evaluate.add_argument("--seed", type=non_negative_int, default=0, help="seed of the noisy observations, or with --stress of the rollouts (default 0)")
     evaluate.add_argument("--split", choices=("test", "all"), default="test",
                           help="test: the participants the model held out; all: every episode (default test)")
     evaluate.add_argument("--inference", choices=("fast", "pgmpy"), default="fast",
@@ -84,7 +85,25 @@ def register(subparsers) -> None:
                                "demonstrator's at that participant's decision points; resumes fold by fold")
     evaluate.add_argument("--folds", type=positive_int, default=None,
                           help="with --loo: only the first K participants (sorted) as folds, for a quick look")
-    add_executor_arguments(evaluate, "the figures are", jobs="the folds (--loo) or sweep cells (--experiments)")
+    evaluate.add_argument("--stress", action="store_true",
+                          help="closed-loop rollouts of the model at each perturbation axis and level and with every "
+                               "axis at once (tlfd perturb list TASK), into OUT/cells/<cell>/; writes OUT/stress.json "
+                               "and OUT/stress.md (each cell's successes, pc_success and Wilson 95%% interval); resumes")
+    evaluate.add_argument("--stress-levels", default="1,2,3", metavar="L,L",
+                          help="with --stress: the levels (default 1,2,3)")
+    evaluate.add_argument("--stress-axes", default=None, metavar="AXIS,AXIS",
+                          help="with --stress: only these axes (default: every axis of the task)")
+    evaluate.add_argument("--episodes", type=positive_int, default=10,
+                          help="with --stress: rollouts a cell (default 10)")
+    evaluate.add_argument("--observer", choices=("oracle", "noisy", "learned"), default="learned",
+                          help="with --stress: the rollouts' observer (default learned; oracle is the yardstick)")
+    evaluate.add_argument("--no-render", dest="render", action="store_false",
+                          help="with --stress and an oracle observer: no camera (faster; the oracle reads the "
+                               "ground truth)")
+    evaluate.add_argument("--width", type=positive_int, default=None, help="with --stress: the camera's width")
+    evaluate.add_argument("--height", type=positive_int, default=None, help="with --stress: the camera's height")
+    add_executor_arguments(evaluate, "the figures are",
+                           jobs="the folds (--loo), sweep cells (--experiments) or rollouts (--stress)")
     evaluate.set_defaults(func=run_evaluate)
 
 
@@ -129,6 +148,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.folds is not None and not args.loo:
         raise UserError("--folds goes with --loo")
+    if args.stress:
+        return _evaluate_stress(args)
+    if args.data is None:
+        raise UserError("--data is needed (the dataset to replay); only --stress runs without one")
     if executor_asked(args) and not (args.loo or args.experiments):
         raise UserError("--executor, --workers and --address run the folds of --loo or the cells of --experiments")
     if args.frame_loss is not None or args.experiments:
@@ -163,4 +186,21 @@ def _evaluate_features(args: argparse.Namespace) -> int:
         raise UserError(f"{args.model}: no video features (train it with `tlfd train {args.task} --features`)")
     evaluate_features(args.model, args.data, args.task, frame_loss=args.frame_loss, experiments=args.experiments,
                       out_dir=args.out, executor=executor_from(args) if args.experiments else None, report=print)
+    return 0
+
+
+def _evaluate_stress(args: argparse.Namespace) -> int:
+    """``evaluate TASK --stress``: the model's closed loop at every perturbation axis and level."""
+    from formats.errors import UserError
+    from execution.stress import stress
+
+    try:
+        levels = [int(level) for level in args.stress_levels.split(",")]
+    except ValueError:
+        raise UserError(f"--stress-levels must be levels 1-3 separated by commas, got {args.stress_levels!r}") from None
+    axes = [axis.strip() for axis in args.stress_axes.split(",")] if args.stress_axes else None
+    out = args.out if args.out is not None else args.model / "eval-stress"
+    stress(args.task, args.model, out, episodes=args.episodes, seed=args.seed, levels=levels, axes=axes,
+           observer=args.observer, report=print, executor=executor_from(args), width=args.width,
+           height=args.height, render=args.render, progress=True)
     return 0
