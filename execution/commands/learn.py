@@ -97,6 +97,9 @@ def register(subparsers) -> None:
                           help="with --stress: rollouts a cell (default 10)")
     evaluate.add_argument("--observer", choices=("oracle", "noisy", "learned"), default="learned",
                           help="with --stress: the rollouts' observer (default learned; oracle is the yardstick)")
+    evaluate.add_argument("--observer-model", type=Path, default=None,
+                          help="with --stress and --observer learned: the folder of the perception to watch with "
+                               "(default: the model's own, tlfd train --perception srl)")
     evaluate.add_argument("--no-render", dest="render", action="store_false",
                           help="with --stress and an oracle observer: no camera (faster; the oracle reads the "
                                "ground truth)")
@@ -202,5 +205,5 @@ def _evaluate_stress(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else args.model / "eval-stress"
     stress(args.task, args.model, out, episodes=args.episodes, seed=args.seed, levels=levels, axes=axes,
            observer=args.observer, report=print, executor=executor_from(args), width=args.width,
-           height=args.height, render=args.render, progress=True)
+           height=args.height, render=args.render, observer_model=args.observer_model, progress=True)
     return 0

@@ -238,3 +238,20 @@ def test_perturb_list_names_every_axis_with_its_level_3_range(capsys):
     for axis in task_axes("tea"):
         assert f"tea {axis.name} [" in out
     assert "    quality: 0: 100; 1: 70..90 JPEG quality; 2: 35..60 JPEG quality; 3: 10..25 JPEG quality" in out
+
+
+def test_the_idle_axis_looks_away_more_and_murmurs_outside_the_response():
+    from sim.tasks.greeting.audio import SAMPLE_RATE
+
+    clean, _, _ = _session("")
+    idle, perturbation, _ = _session("idle_behaviour=3")
+    values = perturbation.values["idle_behaviour"]
+    assert values["look_share"] <= 0.6 and values["murmurs"] >= 3
+    # The oracle's truth is unchanged in kind: the same response, and the session still rewarded.
+    assert [s.label for s in idle.segments] == [s.label for s in clean.segments] and idle.actions[-1] == "reward"
+    # Sound that is no response: more energy outside every segment than the room had.
+    outside = np.ones(len(clean.audio.samples), bool)
+    for s in clean.segments + idle.segments:
+        outside[int(s.start_s * SAMPLE_RATE):int(s.end_s * SAMPLE_RATE) + SAMPLE_RATE // 2] = False
+    energy = lambda record: float(np.mean(record.audio.samples[outside[: len(record.audio.samples)]] ** 2))  # noqa: E731
+    assert energy(idle) > 1.5 * energy(clean)

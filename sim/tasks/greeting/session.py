@@ -107,12 +107,30 @@ def _add_second_voice(audio: SoundTrack, perturbation: Perturbation, participant
         audio.add(synthesize(words, SECOND_VOICE, rng) * gain, float(rng.uniform(0.0, duration_s)))
 
 
+MURMURS = ("mm", "uh", "hmm", "oh")
+
+
+def _add_murmurs(audio: SoundTrack, perturbation: Perturbation, participant: Participant, duration_s: float) -> None:
+    """The participant's own short sounds that are no response (the idle axis), at random times."""
+    values = perturbation.values.get("idle_behaviour")
+    if not values or not values["murmurs"]:
+        return
+    rng = np.random.default_rng([values["seed"], 4])
+    for _ in range(values["murmurs"]):
+        murmur = synthesize(MURMURS[int(rng.integers(len(MURMURS)))], participant.voice, rng, float(rng.uniform(0.3, 0.7)))
+        audio.add(murmur * float(10 ** (rng.uniform(-10.0, -4.0) / 20)), float(rng.uniform(0.0, duration_s)))
+
+
 class GreetingWorld:
     """The simulated room: NAO, one participant in one session, and the microphone."""
 
     def __init__(self, participant: Participant, plan: SessionPlan, rng: np.random.Generator,
                  config: GreetingConfig, layout_rng: np.random.Generator | None = None,
                  perturbation: Perturbation = NO_PERTURBATION):
+        idle = perturbation.values.get("idle_behaviour")
+        if idle:  # the participant between responses, as the idle axis makes them
+            participant = replace(participant, gaze_habit=participant.gaze_habit * idle["look_share"],
+                                  fidget=participant.fidget * idle["fidget"])
         self.participant, self.plan, self.config, self.rng = participant, plan, config, rng
         self.perturbation = perturbation
         appearance = scene_defs.sample_appearance(np.random.default_rng(participant.appearance_seed))
@@ -134,6 +152,7 @@ class GreetingWorld:
         self.audio = SoundTrack(config.max_duration_s + 5.0, config.noise_level * float(rng.uniform(0.5, 2.0)), rng,
                                 _acoustics(perturbation, participant))
         _add_second_voice(self.audio, perturbation, participant, config.max_duration_s)
+        _add_murmurs(self.audio, perturbation, participant, config.max_duration_s)
         self.actions: list[RobotAction] = []
         self._speech_added = False
         self._steps_per_control = max(1, int(round(1.0 / (CONTROL_HZ * self.model.opt.timestep))))
