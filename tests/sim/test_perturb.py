@@ -255,3 +255,19 @@ def test_the_idle_axis_looks_away_more_and_murmurs_outside_the_response():
         outside[int(s.start_s * SAMPLE_RATE):int(s.end_s * SAMPLE_RATE) + SAMPLE_RATE // 2] = False
     energy = lambda record: float(np.mean(record.audio.samples[outside[: len(record.audio.samples)]] ** 2))  # noqa: E731
     assert energy(idle) > 1.5 * energy(clean)
+
+
+def test_the_seat_axis_moves_the_chair_and_the_participant_still_faces_the_robot():
+    from sim.tasks.greeting.dataset import GreetingStudy
+    from sim.tasks.greeting.session import GreetingConfig, GreetingWorld
+
+    study = GreetingStudy.design(1, 1, 0, 1)
+    perturbation = sample("greeting", parse_spec("greeting", "seat=3"), np.random.SeedSequence(3))
+    worlds = [GreetingWorld(study.participants[0], study.plans[0], np.random.default_rng(1),
+                            GreetingConfig(render=False), np.random.default_rng(2), p)
+              for p in (Perturbation(), perturbation)]
+    heads = [w.data.body("participant_head").xpos.copy() for w in worlds]
+    shift = perturbation.values["seat"]
+    moved = np.linalg.norm(heads[1][:2] - heads[0][:2])
+    assert moved > 0.5 * max(abs(shift["distance_m"]), abs(shift["lateral_m"])) > 0.02
+    assert all(w.head_box()[2] > w.head_box()[0] for w in worlds), "the head is in the head camera's view"

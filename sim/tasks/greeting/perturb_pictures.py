@@ -43,6 +43,10 @@ def body_picture(seed: int, size: tuple[int, int]) -> np.ndarray:
     return _head_camera(_world("body=3", seed)[0], size)
 
 
+def seat_picture(seed: int, size: tuple[int, int]) -> np.ndarray:
+    return _head_camera(_world("seat=3", seed)[0], size)
+
+
 def sound_picture(axis: str):
     """A spectrogram (0-4 kHz) of a session's sound as it is, beside the same session's at ``axis=3``."""
 
@@ -65,5 +69,5 @@ def sound_picture(axis: str):
     return picture
 
 
-PICTURES = {"bystander": bystander_picture, "body": body_picture,
+PICTURES = {"bystander": bystander_picture, "body": body_picture, "seat": seat_picture,
             **{axis: sound_picture(axis) for axis in ("audio_noise", "reverberation", "second_voice")}}

@@ -260,17 +260,24 @@ def apply_pose(model: mujoco.MjModel, data: mujoco.MjData, pose: Mapping[str, fl
 
 
 def build_greeting_spec(
-    rng: np.random.Generator | None = None, appearance: ParticipantAppearance | None = None
+    rng: np.random.Generator | None = None, appearance: ParticipantAppearance | None = None,
+    seat_shift: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> mujoco.MjSpec:
     """Compose the greeting scene: nominal with ``rng=None``, else drawn by :func:`sample_layout`.
 
     ``appearance``, when given, replaces the sampled (or nominal) one; the rest of the layout
-    drawn from a seed does not depend on it. The spec has a ``home`` keyframe: the robot in NAO's
-    stand posture, the participant at rest and looking at the robot's head camera.
+    drawn from a seed does not depend on it. ``seat_shift`` (distance, lateral, yaw) moves the
+    chair from where the layout put it; the participant still looks at the robot at home. The
+    spec has a ``home`` keyframe: the robot in NAO's stand posture, the participant at rest and
+    looking at the robot's head camera.
     """
     layout = GreetingLayout() if rng is None else sample_layout(rng)
     if appearance is not None:
         layout = replace(layout, appearance=appearance)
+    if any(seat_shift):  # the seat perturbation axis: the chair farther, aside and turned beyond the layout's
+        layout = replace(layout, participant_distance_m=layout.participant_distance_m + seat_shift[0],
+                         participant_lateral_m=layout.participant_lateral_m + seat_shift[1],
+                         participant_yaw_rad=layout.participant_yaw_rad + seat_shift[2])
 
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     robot_home = spec.key("home")

@@ -136,7 +136,9 @@ class GreetingWorld:
         appearance = scene_defs.sample_appearance(np.random.default_rng(participant.appearance_seed))
         if "body" in perturbation.values:
             appearance = replace(appearance, height_m=appearance.height_m * perturbation.value("body", "scale", 1.0))
-        spec = scene_defs.build_greeting_spec(layout_rng, appearance=appearance)
+        seat = perturbation.values.get("seat")
+        spec = scene_defs.build_greeting_spec(layout_rng, appearance=appearance, seat_shift=(
+            (seat["distance_m"], seat["lateral_m"], seat["yaw_rad"]) if seat else (0.0, 0.0, 0.0)))
         perturbation.edit_spec(spec)
         self.model = spec.compile()
         perturbation.edit_model(self.model)
