@@ -10,7 +10,9 @@ from gymnasium.utils.env_checker import check_env
 import execution.envs  # noqa: F401  (registers the environments)
 
 
-@pytest.mark.parametrize("env_id", ["Greeting-v0", "TeaMaking-v0"])
+# TeaMaking-v0 is slow (about 12 s): in CI, tests/execution/test_dm_envs.py checks the tea
+# environment's contract with dm_env's own test mixin.
+@pytest.mark.parametrize("env_id", ["Greeting-v0", pytest.param("TeaMaking-v0", marks=pytest.mark.slow)])
 def test_the_environments_pass_gymnasiums_checker(env_id):
     env = gym.make(env_id, render_mode="rgb_array", width=32, height=24)
     with warnings.catch_warnings():

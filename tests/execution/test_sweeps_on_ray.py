@@ -78,8 +78,9 @@ def test_the_mss_experiment_cells_are_the_same_on_ray_as_one_after_another(ray_s
                for v in row.values())
 
 
-def test_executor_options_without_a_sweep_are_a_one_line_error(drqn, capsys):
-    model, data = drqn
+def test_executor_options_without_a_sweep_are_a_one_line_error(tmp_path, capsys):
+    """Refused before any file is read: the folders need not exist."""
+    model, data = tmp_path / "model", tmp_path / "data"
     code = main(["evaluate", "greeting", "--model", str(model), "--data", str(data), "--workers", "2"])
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and "--loo" in err.strip().splitlines()[-1]

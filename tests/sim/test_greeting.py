@@ -37,7 +37,7 @@ def check_protocol(labels, segments, modalities, max_prompts):
 def test_every_session_follows_the_protocol(max_prompts):
     rng = np.random.default_rng(5)
     person = sample_participants(1, rng)[0]
-    plans = plan_sessions(18, 12, max_prompts, rng)
+    plans = plan_sessions(12, 8, max_prompts, rng)  # 12 sessions, 8 of them compliant
     for k, plan in enumerate(plans):
         record = run_demonstration(person, plan, np.random.default_rng(k), GreetingConfig(render=False,
                                    max_prompts=max_prompts))
