@@ -86,7 +86,9 @@ class Axis:
     ``frame``: ``apply(image, values, frame_index) -> image``; ``task``: none (the task reads
     :meth:`Perturbation.value`).
     ``draw``, when given, replaces the plain draw of each range: ``draw(bounds, rng) -> values``
-    (for values with structure, such as where each distractor stands).
+    (for values with structure, such as where each distractor stands). ``seed_key``, when given,
+    adds one more draw after the ranges': an integer seed under that key, for an axis whose
+    effect draws its own noise (per frame, per sound) deterministically.
     """
 
     name: str
@@ -96,6 +98,7 @@ class Axis:
     ranges: Mapping[str, Range]
     apply: Callable[..., Any] | None = None
     draw: Callable[[dict[str, tuple[float, float]], np.random.Generator], Values] | None = None
+    seed_key: str = ""
 
     def __post_init__(self) -> None:
         if self.stage not in STAGES or self.modality not in MODALITIES:
@@ -109,7 +112,10 @@ class Axis:
     def sample(self, bounds: dict[str, tuple[float, float]], rng: np.random.Generator) -> Values:
         if self.draw is not None:
             return self.draw(bounds, rng)
-        return {name: self.ranges[name].draw(bounds[name], rng) for name in self.ranges}
+        values: Values = {name: self.ranges[name].draw(bounds[name], rng) for name in self.ranges}
+        if self.seed_key:
+            values[self.seed_key] = int(rng.integers(2**31))
+        return values
 
 
 @dataclass(frozen=True)

@@ -135,10 +135,6 @@ def surfaces(name: str, materials: tuple[str, ...], varies: str) -> Axis:
                 apply, _draw_shifts(len(materials)))
 
 
-def _noise_seed(bounds: dict[str, tuple[float, float]], rng: np.random.Generator, parameter: str) -> Values:
-    return {parameter: float(rng.uniform(*bounds[parameter])), "noise_seed": int(rng.integers(2**31))}
-
-
 def image_noise() -> Axis:
     """Gaussian pixel noise, as a camera's read and shot noise (8-bit levels)."""
 
@@ -151,7 +147,7 @@ def image_noise() -> Axis:
 
     return Axis("image_noise", "vision", "frame", "Gaussian pixel noise of the camera",
                 {"sigma": Range(0.0, ((1.0, 3.0), (4.0, 8.0), (10.0, 16.0)), "8-bit levels")},
-                apply, lambda bounds, rng: _noise_seed(bounds, rng, "sigma"))
+                apply, seed_key="noise_seed")
 
 
 def blur() -> Axis:

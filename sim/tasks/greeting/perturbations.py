@@ -75,14 +75,6 @@ def bystander_position(values: Values, t: float) -> list[float]:
     return [BYSTANDER_X_M, 5.0, -5.0]
 
 
-def _seeded(names: tuple[str, ...]):
-    def draw(bounds: dict[str, tuple[float, float]], rng: np.random.Generator) -> Values:
-        values: Values = {name: float(rng.uniform(*bounds[name])) for name in names}
-        values["seed"] = int(rng.integers(2**31))
-        return values
-    return draw
-
-
 AXES = (
     lighting(("ceiling_light", "fill_light"), (0.5, 0.0, 0.8)),
     camera((HEAD_CAMERA, "side", DEPTH_CAMERA)),
@@ -103,25 +95,19 @@ AXES = (
           "speed_m_s": Range(0.0, ((1.2, 1.5), (0.9, 1.3), (0.6, 1.0)), "m/s")},
          _add_bystander, _draw_bystander),
     Axis("audio_noise", "audio", "task", "background noise, as a signal-to-noise ratio to the participant's speech",
-         {"snr_db": Range(60.0, ((25.0, 30.0), (12.0, 20.0), (5.0, 10.0)), "dB")}, draw=_seeded(("snr_db",))),
+         {"snr_db": Range(60.0, ((25.0, 30.0), (12.0, 20.0), (5.0, 10.0)), "dB")}, seed_key="seed"),
     Axis("reverberation", "audio", "task", "the room's reverberation time (RT60) of every sound",
-         {"rt60_s": Range(0.0, ((0.1, 0.3), (0.4, 0.8), (0.9, 1.5)), "s")}, draw=_seeded(("rt60_s",))),
+         {"rt60_s": Range(0.0, ((0.1, 0.3), (0.4, 0.8), (0.9, 1.5)), "s")}, seed_key="seed"),
     Axis("second_voice", "audio", "task", "another person talking in the room who is not the participant",
          {"utterances": Range(0, ((0, 1), (1, 3), (3, 6)), integer=True),
           "level_db": Range(0.0, ((-12.0, -8.0), (-8.0, -3.0), (-3.0, 0.0)), "dB to the participant")},
-         draw=lambda bounds, rng: {"utterances": int(rng.integers(int(bounds["utterances"][0]),
-                                                                  int(bounds["utterances"][1]) + 1)),
-                                   "level_db": float(rng.uniform(*bounds["level_db"])),
-                                   "seed": int(rng.integers(2**31))}),
+         seed_key="seed"),
     Axis("idle_behaviour", "behaviour", "task", "the participant between responses: looking away more, fidgeting "
          "more, and murmuring (sounds that are no response)",
          {"look_share": Range(1.0, ((0.85, 1.0), (0.6, 0.85), (0.3, 0.6)), "x of their gaze habit"),
           "fidget": Range(1.0, ((1.0, 1.5), (1.5, 2.5), (2.5, 4.0)), "x"),
           "murmurs": Range(0, ((0, 1), (1, 3), (3, 6)), integer=True)},
-         draw=lambda bounds, rng: {"look_share": float(rng.uniform(*bounds["look_share"])),
-                                   "fidget": float(rng.uniform(*bounds["fidget"])),
-                                   "murmurs": int(rng.integers(int(bounds["murmurs"][0]), int(bounds["murmurs"][1]) + 1)),
-                                   "seed": int(rng.integers(2**31))}),
+         seed_key="seed"),
     Axis("latency", "behaviour", "task", "the participant's response: later, and shorter or longer",
          {"shift_s": Range(0.0, ((0.0, 0.3), (0.3, 0.7), (0.7, 1.2)), "s later"),
           "duration": Range(1.0, ((0.9, 1.1), (0.75, 1.3), (0.6, 1.5)), "x")}),
