@@ -174,5 +174,15 @@ def compression() -> Axis:
                 apply)
 
 
+def pass_elapsed(values: Values, t: float, duration_s: float) -> float | None:
+    """The seconds a passer-by has been in its current pass at ``t``, or None between passes:
+    ``values["passes"]`` passes of ``duration_s``, the first at ``first_s``, one every ``every_s``."""
+    for k in range(values["passes"]):
+        start = values["first_s"] + k * values["every_s"]
+        if start <= t < start + duration_s:
+            return t - start
+    return None
+
+
 def sensor_axes() -> tuple[Axis, ...]:
     return (image_noise(), blur(), compression())

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from sim.perturb import Axis, Range, Values
-from sim.perturb_axes import camera, lighting, sensor_axes, surfaces
+from sim.perturb_axes import camera, lighting, pass_elapsed, sensor_axes, surfaces
 from sim.tasks.greeting.scene import DEPTH_CAMERA, HEAD_CAMERA, PARTICIPANT_FACE_GEOM, PARTICIPANT_HEAD_BODY
 
 BYSTANDER_BODY = "perturb_bystander"
@@ -66,13 +66,10 @@ def _add_bystander(spec: mujoco.MjSpec, values: Values) -> None:
 def bystander_position(values: Values, t: float) -> list[float]:
     """Where the bystander stands at ``t``: walking along the back wall (y from -2 to 2 m, or back)
     during each pass, out of the room otherwise."""
-    span = 4.0 / values["speed_m_s"]
-    for k in range(values["passes"]):
-        start = values["first_s"] + k * values["every_s"]
-        if start <= t < start + span:
-            y = -2.0 + values["speed_m_s"] * (t - start)
-            return [BYSTANDER_X_M, y * values["direction"], 0.0]
-    return [BYSTANDER_X_M, 5.0, -5.0]
+    elapsed = pass_elapsed(values, t, 4.0 / values["speed_m_s"])
+    if elapsed is None:
+        return [BYSTANDER_X_M, 5.0, -5.0]
+    return [BYSTANDER_X_M, (-2.0 + values["speed_m_s"] * elapsed) * values["direction"], 0.0]
 
 
 AXES = (

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from sim.perturb import Axis, Range, Values
-from sim.perturb_axes import camera, lighting, sensor_axes, surfaces
+from sim.perturb_axes import camera, lighting, pass_elapsed, sensor_axes, surfaces
 from sim.tasks.tea.scene import CAMERAS, TABLE_HEIGHT, TEA_OBJECTS
 
 # Where distractors may stand: the table's far strip and its two sides, clear of every tea thing
@@ -71,12 +71,10 @@ def _add_occluder(spec: mujoco.MjSpec, values: Values) -> None:
 def occluder_position(values: Values, t: float) -> list[float]:
     """Where the forearm is at time ``t``: sweeping across the table between the camera and the cup
     (from y = -0.9 to 0.9) during each pass, far out of view otherwise."""
-    for k in range(values["passes"]):
-        start = values["first_s"] + k * values["every_s"]
-        if start <= t < start + values["duration_s"]:
-            share = (t - start) / values["duration_s"]
-            return [0.72, -0.9 + 1.8 * share, values["height_m"]]
-    return [3.0, 3.0, -2.0]
+    elapsed = pass_elapsed(values, t, values["duration_s"])
+    if elapsed is None:
+        return [3.0, 3.0, -2.0]
+    return [0.72, -0.9 + 1.8 * (elapsed / values["duration_s"]), values["height_m"]]
 
 
 def _scale_dynamics(model: mujoco.MjModel, values: Values) -> None:
