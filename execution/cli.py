@@ -30,6 +30,7 @@ COMMAND_MODULES = (
     "execution.commands.reproduce",
     "execution.commands.perturb",
     "execution.commands.segment",
+    "execution.commands.lerobot",
 )
 
 

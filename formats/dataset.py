@@ -1,21 +1,25 @@
-"""The dataset format (``tlfd-dataset``, version 2): declared once, written by ``sim``, read by ``learning``.
+"""The dataset format (``tlfd-dataset``, version 3): declared once, written by ``sim``, read by ``learning``.
 
 Layout::
 
     DIR/dataset.json                   {"format": "tlfd-dataset", "version": 2, "task", "labels",
                                         "actors", "fps", "width", "height", "cameras", "render_preset",
                                         "seed", "episodes", ["successful",] "group_by", "generator",
-                                        ...task's own keys, ["failed_episodes"]}
+                                        ["states",] ...task's own keys, ["failed_episodes"]}
     DIR/episodes/000000/segments.json  [{"label", "actor", "start_s", "end_s",
                                          "start_frame", "end_frame"}, ...]  (end exclusive, sorted by start)
     DIR/episodes/000000/meta.json      {"seed", "success", "duration_s", "frames", ...task's own keys}
     DIR/episodes/000000/video.mp4      the demonstration camera (H.264, yuv444p)
+    DIR/episodes/000000/states.npz     the robot's joints, commands and end effectors at each frame
+                                       (version 3, where dataset.json has ``states``: formats.states)
     DIR/.lock                          held by the run writing the dataset (parallel.locking)
 
 Everything a reader needs to know about a task is in ``dataset.json``: its ``labels``, which actor
 (``robot`` or ``human``) performs each, and ``group_by``, the ``meta.json`` key whose value groups
 episodes for a held-out split (``"participant"`` in the greeting: a held-out participant is never
 seen in training), or null when every episode is its own group. Version 1 had no ``group_by``.
+Version 3 added ``states`` (:class:`formats.states.StateSchema`) and each episode's ``states.npz``;
+a version 2 dataset, without them, is read as before by everything that does not need states.
 
 Failed demonstrations (``meta.success`` false) are part of a dataset, and every rule below holds
 for them as for the others. A failed episode's segments are what was performed up to the
@@ -45,9 +49,11 @@ import numpy as np
 
 from formats import jsonfile
 from formats.errors import DatasetError
+from formats.states import StateSchema
 
 FORMAT = "tlfd-dataset"
-VERSION = 2
+VERSION = 3
+READABLE_VERSIONS = (2, 3)  # version 2: no per-frame states
 GENERATOR = "temporal-lfd 0.1.0"
 ACTORS = ("robot", "human")
 ATTEMPTS_PER_SUCCESSFUL = 10  # a run asked for N successful demonstrations makes at most 10 N episodes
@@ -97,6 +103,7 @@ class DatasetHeader:
     may_overlap: tuple[tuple[str, str], ...] = ()  # pairs of labels whose segments may overlap
     extra: dict[str, Any] = field(default_factory=dict)
     successful: int | None = None  # the successful demonstrations asked for; ``episodes`` then grows to them
+    states: StateSchema | None = None  # the per-frame robot states each episode's states.npz holds
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -105,7 +112,8 @@ class DatasetHeader:
             "cameras": list(self.cameras), "render_preset": self.render_preset, "seed": self.seed,
             "episodes": self.episodes, **({"successful": self.successful} if self.successful is not None else {}),
             "group_by": self.group_by, "may_repeat": list(self.may_repeat),
-            "may_overlap": [list(pair) for pair in self.may_overlap], "generator": GENERATOR, **self.extra,
+            "may_overlap": [list(pair) for pair in self.may_overlap], "generator": GENERATOR,
+            **({"states": self.states.to_json()} if self.states is not None else {}), **self.extra,
         }
 
 
@@ -205,9 +213,13 @@ def check_header(header: Any, path: Path, problems: Problems) -> bool:
         if fmt != FORMAT:
             raise DatasetError(f"{path}: field 'format' must be '{FORMAT}', got {fmt!r}")
         version = require_field(header, "version", int, where)
-        if version != VERSION:
-            raise DatasetError(f"{path}: field 'version' is {version}; this reader knows version {VERSION} "
-                               "(generate the dataset again)")
+        if version not in READABLE_VERSIONS:
+            raise DatasetError(f"{path}: field 'version' is {version}; this reader knows versions "
+                               f"{', '.join(map(str, READABLE_VERSIONS))} (generate the dataset again)")
+        if "states" in header:
+            if version < 3:
+                raise DatasetError(f"{path}: field 'states' needs version 3 or later, got version {version}")
+            StateSchema.from_json(header["states"], where)
     except DatasetError as error:
         problems.add(str(error))
         return False

@@ -1,5 +1,6 @@
 """Checking an episode's media files against its ``meta.json``: the video's frames, the sound's
-length, the depth array's shape. PyAV is imported here only, when a dataset is read."""
+length, the depth array's shape, the states' shapes and values. PyAV is imported here only, when a
+dataset is read."""
 
 from __future__ import annotations
 
@@ -11,12 +12,16 @@ from typing import Any
 
 import numpy as np
 
+from formats.errors import DatasetError
+from formats.states import StateSchema, check_states
+
 
 def check_media(folder: Path, header: dict[str, Any], meta: dict[str, Any], add: Callable[[str], None],
                 decode: bool = False) -> None:
     """Report (through ``add``) every media file of ``folder`` that is missing, unreadable, or
     disagrees with ``meta.json``: the video's frame count, the audio's rate and length, the depth
-    array's shape. ``decode`` decodes every video frame instead of counting packets."""
+    array's shape, the states' shapes against ``dataset.json``'s ``states`` (and that their values
+    are finite). ``decode`` decodes every video frame instead of counting packets."""
     frames = meta.get("frames")
     if isinstance(meta.get("video"), str):
         _check_video(folder / meta["video"], frames, decode, add)
@@ -25,6 +30,15 @@ def check_media(folder: Path, header: dict[str, Any], meta: dict[str, Any], add:
         _check_audio(folder / audio["file"], audio.get("sample_rate"), meta.get("duration_s"), add)
     if isinstance(meta.get("depth"), str):
         _check_depth(folder / meta["depth"], frames, (header.get("height"), header.get("width")), add)
+    if "states" in header:
+        if not isinstance(meta.get("states"), str):
+            add(f"{folder / 'meta.json'}: missing field 'states' (dataset.json declares per-frame states)")
+            return
+        try:
+            schema = StateSchema.from_json(header["states"], "dataset.json")
+        except DatasetError:
+            return  # the header's own check reports it
+        check_states(folder / meta["states"], schema, frames, add)
 
 
 def _check_video(path: Path, frames: Any, decode: bool, add: Callable[[str], None]) -> None:

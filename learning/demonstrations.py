@@ -13,9 +13,10 @@ import numpy as np
 
 from formats.dataset import Dataset, Episode, Segment, read_dataset
 from formats.errors import DatasetError
+from formats.states import EpisodeStates, read_states
 
 __all__ = ["Dataset", "Episode", "Segment", "load_dataset", "event_name", "event_label", "episode_events",
-           "split_key", "split_groups", "successful_episodes"]
+           "split_key", "split_groups", "successful_episodes", "episode_states"]
 
 
 def load_dataset(path: str | Path, task: str | None = None) -> Dataset:
@@ -24,6 +25,13 @@ def load_dataset(path: str | Path, task: str | None = None) -> Dataset:
     Failed demonstrations are left out before their segments are read (a failed one stops where
     it failed: it shows no task to learn); their indices are in ``left_out``, for the reports."""
     return read_dataset(path, task, leave_out_failed=True)
+
+
+def episode_states(dataset: Dataset, episode: Episode) -> EpisodeStates:
+    """The robot's joint positions, velocities, commanded targets and end-effector poses at each of
+    ``episode``'s frames (:mod:`formats.states`); a DatasetError for a dataset without states
+    (version 2), which every other reader still reads."""
+    return read_states(episode.path, dataset.header, episode.meta)
 
 
 def event_name(label: str, occurrence: int) -> str:

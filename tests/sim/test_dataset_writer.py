@@ -40,7 +40,7 @@ def _read(root):
 def test_layout_and_frame_bounds(tmp_path):
     generate(_header(), tmp_path, toy_episode, progress=False)
     header = json.loads((tmp_path / "dataset.json").read_text())
-    assert header["format"] == "tlfd-dataset" and header["version"] == 2 and header["group_by"] is None and header["episodes"] == 4
+    assert header["format"] == "tlfd-dataset" and header["version"] == 3 and header["group_by"] is None and header["episodes"] == 4
     assert sorted(os.listdir(tmp_path / "episodes")) == ["000000", "000001", "000002", "000003"]
     seg = _read(tmp_path)[0][0]
     assert seg["start_frame"] == int(np.ceil(seg["start_s"] * 10)) and seg["end_frame"] - seg["start_frame"] == 10

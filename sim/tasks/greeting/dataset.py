@@ -23,16 +23,20 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader
 from formats.errors import UserError
+from formats.states import STATES_FILE, StateSchema, write_states
 from parallel.executors import Executor
 from sim.generation import generate
 from sim.perturb import NO_PERTURBATION_SPEC, PerturbSpec, sample
 from sim.tasks.greeting.protocol import ACTORS, LABELS, ROBOT_ACTIONS, Participant, SessionPlan, plan_sessions, sample_participants
 from sim.tasks.greeting.audio import SAMPLE_RATE
+from sim.tasks.greeting.scene import ROBOT_ACTUATORS, ROBOT_JOINTS
 from sim.tasks.greeting.session import GreetingConfig, run_demonstration
 from sim.depth import DepthWriter
 from sim.video import VideoWriter
 
 STUDY_COMPLIANT_SHARE = 12 / 18
+# NAO's state columns: every joint (RHipYawPitch follows LHipYawPitch and has no servo), every servo.
+ROBOT_STATES = StateSchema(ROBOT_JOINTS, ROBOT_ACTUATORS, robot="nao")
 
 
 @dataclass(frozen=True)
@@ -81,13 +85,15 @@ class GreetingEpisode:
                 (DepthWriter(folder / "depth.npz", cfg.width, cfg.height) if self.depth else nullcontext()) as depth:
             record = run_demonstration(participant, plan, rng, cfg, layout_rng, frame_sink=video.write,
                                        depth_sink=None if depth is None else depth.write,
-                                       head_box_sink=boxes.append if self.depth else None, perturbation=perturbation)
+                                       head_box_sink=boxes.append if self.depth else None, perturbation=perturbation,
+                                       states=ROBOT_STATES)
         if self.depth:
             # The head camera's projection of the participant's head: the DRQN's face crop reads it
             # as data, since opencv's wheel here ships no face detector model.
             write_json_atomic(folder / "head_boxes.json", {"camera": cfg.camera, "format": "left top right bottom",
                                                           "boxes": [list(b) for b in boxes]})
         record.audio.write_wav(folder / "audio.wav")
+        write_states(folder / STATES_FILE, record.states)
         write_json_atomic(folder / "segments.json", [s.to_json() for s in record.segments])
         gaze = "gaze" in plan.modalities
         return {
@@ -111,6 +117,7 @@ class GreetingEpisode:
             "video": "video.mp4",
             "depth": "depth.npz" if self.depth else None,
             "head_boxes": "head_boxes.json" if self.depth else None,
+            "states": STATES_FILE,
             **({"perturbation": perturbation.to_json()} if perturbation.active else {}),
         }
 
@@ -145,7 +152,7 @@ def generate_greeting(out: str | Path, episodes: int, participants: int, seed: i
         # Prompts repeat up to --max-prompts; a person may answer while the robot still speaks.
         may_repeat=("prompt",), may_overlap=tuple(("response", a) for a in ROBOT_ACTIONS),
         cameras=(config.camera, config.depth_camera) if depth else (config.camera,), render_preset=preset, seed=seed, episodes=episodes,
-        successful=episodes if successful else None,
+        successful=episodes if successful else None, states=ROBOT_STATES,
         extra={"participants": participants, "max_prompts": max_prompts, "compliant_share": compliant_share,
                "audio_sample_rate": SAMPLE_RATE, "depth": depth,
                **({"depth_camera": config.depth_camera} if depth else {}),

@@ -19,8 +19,10 @@ import sim  # noqa: F401  (selects MUJOCO_GL before mujoco is imported)
 import mujoco
 
 from formats.dataset import Segment
+from formats.states import EpisodeStates, StateSchema
 from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.rendering import SceneRenderer
+from sim.states import StateRecorder
 from sim.tasks.greeting import scene as scene_defs
 from sim.tasks.greeting.protocol import (
     ACTORS, Operator, Participant, ParticipantBehaviour, SessionPlan, action_duration, is_valid_response,
@@ -75,6 +77,7 @@ class SessionRecord:
     actions: list[str]
     prompts: int
     response: tuple[float, float] | None
+    states: EpisodeStates | None = None  # the robot's state at each frame, when asked for
 
 
 # The second voice of the room's acoustic axis: an adult talking nearby (lower and louder than a child).
@@ -275,7 +278,8 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
                       frame_sink: Callable[[np.ndarray], None] | None = None,
                       depth_sink: Callable[[np.ndarray], None] | None = None,
                       head_box_sink: Callable[[tuple[int, int, int, int]], None] | None = None,
-                      perturbation: Perturbation = NO_PERTURBATION) -> SessionRecord:
+                      perturbation: Perturbation = NO_PERTURBATION,
+                      states: StateSchema | None = None) -> SessionRecord:
     """One session driven by the human operator (the demonstrator), filmed at ``config.fps``.
 
     Frames go to ``frame_sink`` as they are rendered (a video writer, say) and are never kept,
@@ -283,9 +287,11 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
     (``SessionRecord.frame_count``). ``config.render=False`` skips rendering altogether. With
     ``depth_sink`` the depth camera's frame of each instant goes there too, and with
     ``head_box_sink`` the head's box in the head camera's frame (:meth:`GreetingWorld.head_box`).
-    ``perturbation`` makes the room harder (:mod:`sim.tasks.greeting.perturbations`).
+    ``perturbation`` makes the room harder (:mod:`sim.tasks.greeting.perturbations`). With
+    ``states``, the robot's state of each frame is kept (``SessionRecord.states``).
     """
     world = GreetingWorld(participant, plan, rng, config, layout_rng, perturbation)
+    recorder = StateRecorder(world.model, states) if states is not None else None
     operator = Operator(config.max_prompts, rng)
     frame_count = 0
     frame_dt = 1.0 / config.fps
@@ -305,6 +311,8 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
                     depth_sink(world.render_depth())
                 if head_box_sink is not None:
                     head_box_sink(world.head_box())
+                if recorder is not None:
+                    recorder.record(world.data)
                 frame_count += 1
             k += 1
             running = world.current_action
@@ -342,4 +350,4 @@ def run_demonstration(participant: Participant, plan: SessionPlan, rng: np.rando
     segments.sort(key=lambda s: (s.start_s, s.label))
     world.audio.trim(duration)
     return SessionRecord(segments, frame_count, world.audio, duration, [a.label for a in world.actions],
-                         operator.prompts_given, response)
+                         operator.prompts_given, response, recorder.states() if recorder is not None else None)

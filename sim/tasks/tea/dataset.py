@@ -27,6 +27,7 @@ import numpy as np
 from formats.atomic import write_json_atomic
 from formats.dataset import DatasetHeader, Segment
 from formats.errors import ParameterError, UserError
+from formats.states import STATES_FILE, StateSchema
 from parallel.executors import Executor
 from sim.generation import generate
 from sim.perturb import NO_PERTURBATION_SPEC, PerturbSpec, sample
@@ -36,6 +37,15 @@ if TYPE_CHECKING:
     from sim.tasks.tea.world import SkillResult
 
 CAMERA = "demo"
+
+
+def robot_state_schema(model) -> StateSchema:
+    """The YuMi's state columns: its arm and finger joints, its servos, its two tool sites."""
+    from sim.tasks.tea.scene import ARMS, ROBOT_PREFIX, tool_site
+
+    joints = tuple(model.joint(j).name for j in range(model.njnt) if model.joint(j).name.startswith(ROBOT_PREFIX))
+    actions = tuple(model.actuator(a).name for a in range(model.nu) if model.actuator(a).name.startswith(ROBOT_PREFIX))
+    return StateSchema(joints, actions, tuple(tool_site(arm) for arm in ARMS), robot="yumi")
 NAMES = ("ana", "ben", "chen", "dara", "eli", "fay", "gus", "hana")
 
 
@@ -99,6 +109,7 @@ class TeaEpisode:
 
         from sim.depth import DepthWriter
         from sim.rendering import SceneRenderer
+        from sim.states import StateRecorder
         from sim.tasks.tea.world import SkillStyle, TeaWorld
         from sim.video import VideoWriter
 
@@ -115,6 +126,7 @@ class TeaEpisode:
                          perturbation=perturbation)
         speed, pause = perturbation.value("timing", "speed", 1.0), perturbation.value("timing", "pause", 1.0)
         initial_poses = world.object_poses()
+        states = StateRecorder(world.model, robot_state_schema(world.model))
         renderer = SceneRenderer(world.model, cfg.width, cfg.height, cfg.preset)
         recorder = None
         if cfg.rerun_parts:
@@ -134,6 +146,7 @@ class TeaEpisode:
             while frames * frame_dt <= t + 1e-9:
                 image = perturbation.frame(renderer.rgb(world.data, CAMERA), frames)
                 video.write(image)
+                states.record(world.data)
                 if depth is not None:
                     depth.write(np.round(renderer.depth(world.data, CAMERA) * 1000).astype(np.uint16))
                 if recorder is not None:
@@ -173,6 +186,7 @@ class TeaEpisode:
             if recorder is not None:
                 recorder.close()
 
+        states.write(folder / STATES_FILE)
         segments = performed_segments(results, cfg.fps)
         state, timeline = world.task_state(), world.task_timeline()
         performed = [s.label for s in segments]
@@ -205,6 +219,7 @@ class TeaEpisode:
             "frames": frames,
             "video": "video.mp4",
             "depth": "depth.npz" if cfg.depth else None,
+            "states": STATES_FILE,
             **({"perturbation": perturbation.to_json()} if perturbation.active else {}),
         }
 
@@ -233,7 +248,8 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
         raise UserError(f"--subtasks must be between 1 and {len(SUBTASKS)}, got {subtasks}")
     if not 0.0 <= grasp_slip <= 1.0:
         raise ParameterError("grasp_slip", f"must be in [0, 1], got {grasp_slip}")
-    check_size(load_scene("tea").model, width, height)
+    model = load_scene("tea").model
+    check_size(model, width, height)
     out = Path(out)
     people = Demonstrator.sample(demonstrators, np.random.default_rng(np.random.SeedSequence([seed, 0x7EA])))
     parts = out / ".rerun" if rerun_path else None
@@ -243,6 +259,7 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
     header = DatasetHeader(
         task="tea", labels=SUBTASKS, actors=ACTORS, fps=fps, width=width, height=height, cameras=(CAMERA,),
         render_preset=preset, seed=seed, episodes=episodes, successful=episodes if successful else None,
+        states=robot_state_schema(model),
         extra={"order": order, "demonstrators": [asdict(p) for p in people], "depth": depth,
                "subtasks": subtasks, **({"grasp_slip": grasp_slip} if grasp_slip else {}),
                **({"perturb": perturb.to_json()} if perturb.active else {})},

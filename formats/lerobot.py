@@ -1,0 +1,517 @@
+"""LeRobot's dataset format (v3.0), to and from ours: :func:`export_lerobot` and :func:`import_lerobot`.
+
+The layout follows lerobot's own writer (``lerobot/datasets/utils.py`` and ``lerobot_dataset.py``,
+v0.4.x): every episode in one file of each kind, chunk 000::
+
+    OUT/meta/info.json                          codebase_version "v3.0", fps, features, totals, paths
+    OUT/meta/tasks.parquet                      the task string (index) and its task_index
+    OUT/meta/stats.json                         min, max, mean, std, count of each numeric feature
+    OUT/meta/episodes/chunk-000/file-000.parquet  an episode a row: its frames, files and timestamps,
+                                                the sub-tasks as SARM's columns (sparse_subtask_names,
+                                                _start_times, _end_times, _start_frames, _end_frames)
+    OUT/data/chunk-000/file-000.parquet         a frame a row: timestamp, frame_index, episode_index,
+                                                index, task_index, subtask_index, observation.state,
+                                                observation.velocity, action, [observation.ee_pose]
+    OUT/videos/observation.images.CAMERA/chunk-000/file-000.mp4  the episodes' videos one after another
+    OUT/meta/tlfd.json, OUT/audio/, OUT/depth/  ours, which lerobot ignores (see below)
+
+Videos are remuxed, never re-encoded: each episode's H.264 packets go into the one file through
+ffmpeg's concat demuxer, as lerobot's ``concatenate_video_files`` does; episode ``e`` starts at
+``from_timestamp``, the frames before it over the fps. Sub-task frames are ours, end exclusive
+(``start_frame`` is the first frame at or after ``start_s``); SARM's intervals may overlap, as
+the greeting's response does with the robot's actions. ``subtask_index`` is the index in
+``meta/tlfd.json``'s labels of the one sub-task active at a frame, or -1 where none or several are.
+
+LeRobot has no audio feature: the greeting's sound goes beside, ``audio/chunk-000/episode_EEEEEE.wav``
+(16 kHz mono as in our dataset), as does depth (``depth/chunk-000/episode_EEEEEE.npz``: a depth
+map in uint16 millimetres has no lossless place among lerobot's 8-bit videos). ``meta/tlfd.json``
+holds our ``dataset.json`` and an episode's ``meta.json`` is its ``tlfd_meta`` column, so that
+:func:`import_lerobot` gives back the same dataset: the same segments, states, meta and media.
+
+pyarrow writes and reads the parquet files (``pip install 'temporal-lfd[lerobot]'``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formats.atomic import write_json_atomic
+from formats.dataset import Dataset, Segment, episode_dir, read_dataset, read_json
+from formats.errors import DatasetError, UserError
+from formats.states import STATES_FILE, EpisodeStates, StateSchema, read_states, write_states
+
+CODEBASE_VERSION = "v3.0"
+CHUNKS_SIZE = 1000  # lerobot's DEFAULT_CHUNK_SIZE, files a chunk
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
+TIMESTAMP_TOLERANCE_S = 1e-4  # lerobot's tolerance_s against 1/fps
+SUBTASK_COLUMNS = ("names", "start_times", "end_times", "start_frames", "end_frames")
+STATE_FEATURES = {"observation.state": "joint_position", "observation.velocity": "joint_velocity",
+                  "action": "action", "observation.ee_pose": "end_effector_pose"}
+
+
+def _pyarrow():
+    try:
+        import pyarrow
+        import pyarrow.parquet
+    except ModuleNotFoundError:
+        raise UserError("the LeRobot format needs pyarrow: pip install 'temporal-lfd[lerobot]'") from None
+    return pyarrow
+
+
+def video_key(camera: str) -> str:
+    return f"observation.images.{camera}"
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    """What :func:`export_lerobot` wrote."""
+
+    out: Path
+    episodes: int
+    frames: int
+    video_keys: tuple[str, ...]
+    states: bool  # false: a dataset without per-frame states (version 2): video and sub-tasks only
+
+
+def _state_names(schema: StateSchema) -> dict[str, list[str]]:
+    return {"observation.state": list(schema.joints), "observation.velocity": list(schema.joints),
+            "action": list(schema.actions),
+            "observation.ee_pose": [f"{site}.{field}" for site in schema.end_effectors
+                                    for field in ("x", "y", "z", "qw", "qx", "qy", "qz")]}
+
+
+def _features(dataset: Dataset, schema: StateSchema | None, cameras: list[str]) -> dict[str, Any]:
+    header = dataset.header
+    features: dict[str, Any] = {}
+    for camera in cameras:
+        features[video_key(camera)] = {
+            "dtype": "video", "shape": [header["height"], header["width"], 3], "names": ["height", "width", "channels"],
+            "info": {"video.height": header["height"], "video.width": header["width"], "video.codec": "h264",
+                     "video.pix_fmt": "yuv444p", "video.is_depth_map": False, "video.fps": int(dataset.fps),
+                     "video.channels": 3, "has_audio": False}}
+    if schema is not None:
+        for key, names in _state_names(schema).items():
+            if names:
+                features[key] = {"dtype": "float32", "shape": [len(names)], "names": names}
+    for key, dtype in (("timestamp", "float32"), ("frame_index", "int64"), ("episode_index", "int64"),
+                       ("index", "int64"), ("task_index", "int64")):
+        features[key] = {"dtype": dtype, "shape": [1], "names": None}
+    features["subtask_index"] = {"dtype": "int64", "shape": [1], "names": list(dataset.labels)}
+    return features
+
+
+def _subtask_index(segments: tuple[Segment, ...], labels: tuple[str, ...], frames: int) -> np.ndarray:
+    """Each frame's one active sub-task (its index in ``labels``), or -1 where none or several are."""
+    active = np.zeros(frames, dtype=np.int64)
+    index = np.full(frames, -1, dtype=np.int64)
+    for segment in segments:
+        span = slice(segment.start_frame, min(segment.end_frame, frames))
+        active[span] += 1
+        index[span] = labels.index(segment.label)
+    index[active != 1] = -1
+    return index
+
+
+def _stats(column: np.ndarray) -> dict[str, Any]:
+    values = column.reshape(len(column), -1).astype(np.float64)
+    return {"min": values.min(0).tolist(), "max": values.max(0).tolist(), "mean": values.mean(0).tolist(),
+            "std": values.std(0).tolist(), "count": [len(values)]}
+
+
+def _prepare_out(out: Path, overwrite: bool) -> Path:
+    """The temporary folder beside ``out`` to write into; ``out`` itself is refused when it holds
+    something, unless ``overwrite`` is given and it is a LeRobot dataset (or empty)."""
+    if out.exists():
+        if not out.is_dir():
+            raise UserError(f"{out}: exists and is not a folder")
+        if any(out.iterdir()):
+            if not overwrite:
+                raise UserError(f"{out}: exists; give --overwrite to replace it, or choose another OUT")
+            if not (out / "meta" / "info.json").is_file():
+                raise UserError(f"{out}: not a LeRobot dataset (no meta/info.json); --overwrite replaces only those")
+    tmp = out.with_name(f".{out.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "meta").mkdir(parents=True)
+    return tmp
+
+
+def _move_into_place(tmp: Path, out: Path) -> None:
+    old = out.with_name(f".{out.name}.old")
+    if out.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(out, old)
+    os.replace(tmp, out)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def concatenate_videos(paths: list[Path], out: Path) -> int:
+    """Remux the videos ``paths`` one after another into ``out`` (no re-encoding; ffmpeg's concat
+    demuxer, as lerobot's ``concatenate_video_files``); returns the number of packets written."""
+    import av
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", suffix=".ffconcat", delete=False) as listing:
+        listing.write("ffconcat version 1.0\n" + "".join(f"file '{p.resolve()}'\n" for p in paths))
+    packets = 0
+    try:
+        with av.open(listing.name, format="concat", options={"safe": "0"}) as source, \
+                av.open(str(out), "w", format="mp4", options={"movflags": "faststart"}) as target:
+            stream_in = source.streams.video[0]
+            stream_out = target.add_stream_from_template(template=stream_in, opaque=True)
+            stream_out.time_base = stream_in.time_base
+            for packet in source.demux(stream_in):
+                if packet.dts is None:
+                    continue
+                packet.stream = stream_out
+                target.mux(packet)
+                packets += 1
+    finally:
+        os.unlink(listing.name)
+    return packets
+
+
+def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None,
+                   overwrite: bool = False) -> ExportSummary:
+    """Write the dataset at ``data`` as a LeRobot v3.0 dataset at ``out`` (see the module docstring).
+
+    ``out`` is written into a temporary folder beside it and renamed when complete; an ``out`` that
+    holds something is refused unless ``overwrite``. A dataset without per-frame states (version 2)
+    exports its video and sub-tasks only (:attr:`ExportSummary.states` false)."""
+    pa = _pyarrow()
+    import pyarrow.parquet as pq
+
+    dataset = read_dataset(data, media="none")
+    header = dataset.header
+    out = Path(out)
+    if not float(dataset.fps).is_integer():
+        raise DatasetError(f"{dataset.root / 'dataset.json'}: fps {dataset.fps} is not an integer; LeRobot needs one")
+    fps = int(dataset.fps)
+    schema = StateSchema.from_json(header["states"], str(dataset.root / "dataset.json")) if "states" in header else None
+    camera = header["cameras"][0] if header.get("cameras") else "camera"
+    tmp = _prepare_out(out, overwrite)
+    try:
+        columns: dict[str, list[np.ndarray]] = {}
+        rows, video_paths = [], []
+        total = 0
+        for number, episode in enumerate(dataset.episodes):
+            frames = int(episode.meta["frames"])
+            states = read_states(episode.path, header, episode.meta) if schema is not None else None
+            per_frame = {
+                "timestamp": (np.arange(frames) / fps).astype(np.float32), "frame_index": np.arange(frames),
+                "episode_index": np.full(frames, number), "index": np.arange(total, total + frames),
+                "task_index": np.zeros(frames, dtype=np.int64),
+                "subtask_index": _subtask_index(episode.segments, dataset.labels, frames)}
+            if states is not None:
+                for key, name in STATE_FEATURES.items():
+                    values = getattr(states, name)
+                    if values.size or key != "observation.ee_pose":
+                        per_frame[key] = values.reshape(frames, -1)
+            for key, values in per_frame.items():
+                columns.setdefault(key, []).append(values)
+            start = total / fps
+            rows.append({
+                "episode_index": number, "tasks": [dataset.task], "length": frames,
+                "data/chunk_index": 0, "data/file_index": 0,
+                "dataset_from_index": total, "dataset_to_index": total + frames,
+                f"videos/{video_key(camera)}/chunk_index": 0, f"videos/{video_key(camera)}/file_index": 0,
+                f"videos/{video_key(camera)}/from_timestamp": start,
+                f"videos/{video_key(camera)}/to_timestamp": start + frames / fps,
+                "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
+                "sparse_subtask_names": [s.label for s in episode.segments],
+                "sparse_subtask_start_times": [s.start_s for s in episode.segments],
+                "sparse_subtask_end_times": [s.end_s for s in episode.segments],
+                "sparse_subtask_start_frames": [s.start_frame for s in episode.segments],
+                "sparse_subtask_end_frames": [s.end_frame for s in episode.segments],
+                "success": episode.success, "tlfd_episode": episode.index,
+                "tlfd_meta": json.dumps(episode.meta)})
+            video_paths.append(episode.path / episode.meta.get("video", "video.mp4"))
+            for kind, key, suffix in (("audio", "audio", ".wav"), ("depth", "depth", ".npz")):
+                name = episode.meta.get(key)
+                name = name.get("file") if isinstance(name, dict) else name
+                if isinstance(name, str):
+                    target = tmp / kind / "chunk-000" / f"episode_{number:06d}{suffix}"
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(episode.path / name, target)
+            total += frames
+
+        table = {}
+        for key, parts in columns.items():
+            values = np.concatenate(parts)
+            table[key] = pa.array(values) if values.ndim == 1 else \
+                pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), values.shape[1])
+        data_path = tmp / DATA_PATH.format(chunk_index=0, file_index=0)
+        data_path.parent.mkdir(parents=True)
+        pq.write_table(pa.table(table), data_path)
+        episodes_path = tmp / EPISODES_PATH
+        episodes_path.parent.mkdir(parents=True)
+        pq.write_table(pa.Table.from_pylist(rows), episodes_path)
+        import pandas as pd
+
+        # As lerobot writes it (DataFrame.to_parquet): the task strings are the index.
+        pd.DataFrame({"task_index": [0]}, index=[dataset.task]).to_parquet(tmp / "meta" / "tasks.parquet")
+
+        video = tmp / VIDEO_PATH.format(video_key=video_key(camera), chunk_index=0, file_index=0)
+        packets = concatenate_videos(video_paths, video)
+        if packets != total:
+            raise RuntimeError(f"{video}: {packets} packets remuxed from {total} frames")
+
+        features = _features(dataset, schema, [camera])
+        stats = {key: _stats(np.concatenate(parts)) for key, parts in columns.items()}
+        write_json_atomic(tmp / "meta" / "stats.json", stats)
+        write_json_atomic(tmp / "meta" / "info.json", {
+            "codebase_version": CODEBASE_VERSION, "robot_type": schema.robot if schema is not None else None,
+            "total_episodes": len(rows), "total_frames": total, "total_tasks": 1, "chunks_size": CHUNKS_SIZE,
+            "data_files_size_in_mb": 100, "video_files_size_in_mb": 200, "fps": fps,
+            "splits": {"train": f"0:{len(rows)}"}, "data_path": DATA_PATH, "video_path": VIDEO_PATH,
+            "features": features})
+        write_json_atomic(tmp / "meta" / "tlfd.json", {"repo_id": repo_id or f"tlfd/{dataset.task}",
+                                                       "camera": camera, "dataset": header})
+        _move_into_place(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return ExportSummary(out, len(rows), total, (video_key(camera),), schema is not None)
+
+
+def read_info(root: Path) -> dict[str, Any]:
+    """``meta/info.json`` of a LeRobot dataset, checked for what :func:`import_lerobot` needs."""
+    path = root / "meta" / "info.json"
+    info = read_json(path, UserError)
+    if not isinstance(info, dict):
+        raise UserError(f"{path}: expected a JSON object")
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise UserError(f"{path}: codebase_version is {version!r}; this reader knows {CODEBASE_VERSION!r} "
+                        "(lerobot's convert_dataset_v21_to_v30 converts older datasets)")
+    fps = info.get("fps")
+    if isinstance(fps, bool) or not (isinstance(fps, int) or (isinstance(fps, float) and fps.is_integer())) \
+            or fps <= 0:
+        raise UserError(f"{path}: fps must be a positive integer, got {fps!r}")
+    if not isinstance(info.get("features"), dict):
+        raise UserError(f"{path}: missing field 'features'")
+    return info
+
+
+@dataclass(frozen=True)
+class ImportSummary:
+    """What :func:`import_lerobot` wrote."""
+
+    out: Path
+    episodes: int
+    frames: int
+    states: bool  # false: the LeRobot dataset has no observation.state, observation.velocity and action
+
+
+def _read_table(paths: list[Path], what: str, root: Path):
+    import pyarrow.parquet as pq
+
+    if not paths:
+        raise UserError(f"{root / what}: no parquet file (not a LeRobot v3.0 dataset?)")
+    try:
+        tables = [pq.read_table(path) for path in paths]
+    except OSError as error:
+        raise UserError(f"{paths[0]}: not a readable parquet file ({error})") from None
+    import pyarrow as pa
+
+    return pa.concat_tables(tables, promote_options="default").to_pylist()
+
+
+def _segments(row: dict[str, Any], fps: float, actors: dict[str, str], path: Path) -> list[Segment]:
+    names = row.get("sparse_subtask_names")
+    where = f"{path}: episode {row.get('episode_index')}"
+    if not names:
+        raise UserError(f"{where} has no sub-task labels (no sparse_subtask_names); label its sub-tasks first "
+                        "(lerobot's SARM subtask annotation writes these columns), or label a few episodes and "
+                        "let tlfd segment find the others' after the import")
+    starts, ends = row.get("sparse_subtask_start_times"), row.get("sparse_subtask_end_times")
+    if not (isinstance(starts, list) and isinstance(ends, list) and len(starts) == len(ends) == len(names)):
+        raise UserError(f"{where}: sparse_subtask_start_times and _end_times must hold one time for each of its "
+                        f"{len(names)} sub-tasks")
+    segments = [Segment.from_times(name, actors.get(name, "robot"), float(start), float(end), fps)
+                for name, start, end in zip(names, starts, ends)]
+    return sorted(segments, key=lambda s: (s.start_s, s.label))
+
+
+def _derived_header(root: Path, rows: list[dict[str, Any]], segments: list[list[Segment]], info: dict[str, Any],
+                    camera: str, schema: StateSchema | None, task: str | None) -> dict[str, Any]:
+    """``dataset.json`` for a LeRobot dataset that is not one of our exports: its labels in the order
+    they first occur, each the robot's, and the label rules that its segments need."""
+    from formats.dataset import DatasetHeader
+
+    labels = list(dict.fromkeys(s.label for episode in segments for s in episode))
+    repeat, overlap = set(), set()
+    for episode in segments:
+        seen = [s.label for s in episode]
+        repeat |= {label for label in seen if seen.count(label) > 1}
+        overlap |= {tuple(sorted((a.label, b.label))) for i, a in enumerate(episode) for b in episode[i + 1:]
+                    if a.label != b.label and b.start_s < a.end_s - 1e-9}
+    shape = info["features"].get(camera, {}).get("shape", [0, 0, 3])
+    header = DatasetHeader(
+        task=task or root.resolve().name, labels=tuple(labels), actors=dict.fromkeys(labels, "robot"),
+        fps=int(info["fps"]), width=int(shape[1]), height=int(shape[0]),
+        cameras=(camera.removeprefix("observation.images."),), render_preset="recorded", seed=0,
+        episodes=len(rows), may_repeat=tuple(sorted(repeat)), may_overlap=tuple(sorted(overlap)), states=schema,
+        extra={"source": {"format": "lerobot", "codebase_version": CODEBASE_VERSION, "path": str(root.resolve()),
+                          "robot_type": info.get("robot_type")}})
+    return json.loads(json.dumps(header.to_json()))
+
+
+def _foreign_schema(features: dict[str, Any]) -> StateSchema | None:
+    """The states a LeRobot dataset's features hold, where it has positions, velocities and actions."""
+    if not all(key in features for key in ("observation.state", "observation.velocity", "action")):
+        return None
+
+    def names(key: str, count_of: str | None = None) -> tuple[str, ...]:
+        listed = features[key].get("names")
+        listed = listed if isinstance(listed, list) else []
+        count = int(np.prod(features[count_of or key]["shape"]))
+        return tuple(map(str, listed)) if len(listed) == count else tuple(f"{key}.{i}" for i in range(count))
+
+    poses = names("observation.ee_pose") if "observation.ee_pose" in features else ()
+    return StateSchema(names("observation.state"), names("action"),
+                       tuple(dict.fromkeys(p.rsplit(".", 1)[0] for p in poses)))
+
+
+def split_video(source: Path, spans: list[tuple[float, float]], targets: list[Path]) -> list[int]:
+    """Remux the packets of each ``(from, to)`` span of ``source`` (seconds) into its target, each
+    starting at time 0 (no re-encoding); returns the packets each target got. A span must start
+    on a key frame, as each episode's does in lerobot's files (encoded alone, then concatenated)."""
+    import av
+
+    counts = [0] * len(spans)
+    with av.open(str(source)) as container:
+        stream = container.streams.video[0]
+        base = stream.time_base
+        packets: list[list[Any]] = [[] for _ in spans]
+        starts = [int(round(Fraction(start).limit_denominator(10**6) / base)) for start, _ in spans]
+        ends = [int(round(Fraction(end).limit_denominator(10**6) / base)) for _, end in spans]
+        for packet in container.demux(stream):
+            if packet.pts is None:
+                continue
+            for k, (start, end) in enumerate(zip(starts, ends)):
+                if start <= packet.pts < end:
+                    packets[k].append(packet)
+                    break
+        for k, (target, chosen) in enumerate(zip(targets, packets)):
+            if chosen and not min(chosen, key=lambda p: p.pts).is_keyframe:
+                raise UserError(f"{source}: episode {k}'s video does not start on a key frame; it cannot be "
+                                "cut without re-encoding")
+            with av.open(str(target), "w", format="mp4") as out:
+                stream_out = out.add_stream_from_template(template=stream, opaque=True)
+                stream_out.time_base = base
+                for packet in chosen:
+                    packet.pts -= starts[k]
+                    packet.dts -= starts[k]
+                    packet.stream = stream_out
+                    out.mux(packet)
+            counts[k] = len(chosen)
+    return counts
+
+
+def import_lerobot(source: str | Path, out: str | Path, camera: str | None = None,
+                   task: str | None = None) -> ImportSummary:
+    """Write the LeRobot v3.0 dataset at ``source``, whose episodes carry SARM sub-task columns, as
+    our dataset at ``out`` (written into a temporary folder beside it, then renamed).
+
+    ``camera``: the video feature that becomes ``video.mp4`` (default: the first). ``task``: the
+    dataset's task name (default: the folder's name). One of our exports comes back as it was
+    (``meta/tlfd.json``); another LeRobot dataset gets every label as the robot's, the label rules
+    its segments need, and states where it has positions, velocities and actions."""
+    _pyarrow()
+    root, out = Path(source), Path(out)
+    if not root.is_dir():
+        raise UserError(f"{root}: no such LeRobot dataset folder")
+    info = read_info(root)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise UserError(f"{out}: exists; choose another DATA folder")
+    fps = int(info["fps"])
+    ours_path = root / "meta" / "tlfd.json"
+    ours = read_json(ours_path, UserError) if ours_path.is_file() else None
+    videos = [key for key, feature in info["features"].items() if feature.get("dtype") == "video"]
+    camera = camera or (video_key(ours["camera"]) if ours else (videos[0] if videos else None))
+    if camera not in videos:
+        raise UserError(f"{root / 'meta' / 'info.json'}: no video feature {camera!r} (has {videos or 'none'})")
+    episodes_path = sorted((root / "meta" / "episodes").glob("*/*.parquet"))
+    rows = sorted(_read_table(episodes_path, "meta/episodes", root), key=lambda r: r["episode_index"])
+    frames_rows = _read_table(sorted((root / "data").glob("*/*.parquet")), "data", root)
+    header = ours["dataset"] if ours else None
+    actors = header["actors"] if header else {}
+    segments = [_segments(row, fps, actors, episodes_path[0]) for row in rows]
+    schema = StateSchema.from_json(header["states"], str(ours_path)) if header and "states" in header else \
+        (None if header else _foreign_schema(info["features"]))
+    if header is None:
+        header = _derived_header(root, rows, segments, info, camera, schema, task)
+    tmp = out.with_name(f".{out.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "episodes").mkdir(parents=True)
+    try:
+        by_episode: dict[int, list[dict[str, Any]]] = {}
+        for frame in frames_rows:
+            by_episode.setdefault(int(frame["episode_index"]), []).append(frame)
+        spans, targets, total = [], [], 0
+        for number, (row, episode_segments) in enumerate(zip(rows, segments)):
+            index = int(row.get("tlfd_episode", number))
+            folder = episode_dir(tmp, index)
+            folder.mkdir()
+            frames = sorted(by_episode.get(int(row["episode_index"]), []), key=lambda f: f["frame_index"])
+            if len(frames) != row["length"]:
+                raise UserError(f"{episodes_path[0]}: episode {row['episode_index']} has length {row['length']}, "
+                                f"but the data files hold {len(frames)} of its frames")
+            meta = json.loads(row["tlfd_meta"]) if ours and row.get("tlfd_meta") else {
+                "success": bool(row.get("success", True)), "duration_s": round(len(frames) / fps, 6),
+                "frames": len(frames), "video": "video.mp4", "lerobot_episode_index": int(row["episode_index"])}
+            if schema is not None:
+                meta["states"] = STATES_FILE
+                write_states(folder / STATES_FILE, _states_of(frames, schema))
+            for kind, key, suffix in (("audio", "audio", ".wav"), ("depth", "depth", ".npz")):
+                side = root / kind / "chunk-000" / f"episode_{int(row['episode_index']):06d}{suffix}"
+                name = meta.get(key)
+                name = name.get("file") if isinstance(name, dict) else name
+                if ours and isinstance(name, str) and side.is_file():
+                    shutil.copyfile(side, folder / name)
+            write_json_atomic(folder / "segments.json", [s.to_json() for s in episode_segments])
+            write_json_atomic(folder / "meta.json", meta)
+            spans.append((float(row[f"videos/{camera}/from_timestamp"]), float(row[f"videos/{camera}/to_timestamp"])))
+            targets.append(folder / meta.get("video", "video.mp4"))
+            total += len(frames)
+        files = {(row[f"videos/{camera}/chunk_index"], row[f"videos/{camera}/file_index"]) for row in rows}
+        for chunk, file in sorted(files):
+            chosen = [k for k, row in enumerate(rows)
+                      if (row[f"videos/{camera}/chunk_index"], row[f"videos/{camera}/file_index"]) == (chunk, file)]
+            video = root / info.get("video_path", VIDEO_PATH).format(video_key=camera, chunk_index=chunk, file_index=file)
+            if not video.is_file():
+                raise UserError(f"{video}: missing (meta/episodes names it)")
+            split_video(video, [spans[k] for k in chosen], [targets[k] for k in chosen])
+        write_json_atomic(tmp / "dataset.json", header)
+        read_dataset(tmp)  # what we wrote, checked as any reader checks it
+        if out.exists():
+            out.rmdir()
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return ImportSummary(out, len(rows), total, schema is not None)
+
+
+def _states_of(frames: list[dict[str, Any]], schema: StateSchema) -> EpisodeStates:
+    def column(key: str, width: int) -> np.ndarray:
+        if not frames or key not in frames[0]:
+            return np.zeros((len(frames), width), dtype=np.float32)
+        return np.asarray([f[key] for f in frames], dtype=np.float32).reshape(len(frames), width)
+
+    joints = len(schema.joints)
+    return EpisodeStates(column("observation.state", joints), column("observation.velocity", joints),
+                         column("action", len(schema.actions)),
+                         column("observation.ee_pose", 7 * len(schema.end_effectors))
+                         .reshape(len(frames), len(schema.end_effectors), 7))
