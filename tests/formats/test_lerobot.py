@@ -1,0 +1,193 @@
+"""The LeRobot v3.0 export and import, read back with pyarrow and PyAV (lerobot itself is too heavy
+for CI: benchmarks/lerobot_check.sh loads an export with LeRobotDataset and decodes every frame)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import av
+import numpy as np
+import pytest
+
+pq = pytest.importorskip("pyarrow.parquet")
+
+from execution.cli import main  # noqa: E402
+from formats.atomic import write_json_atomic  # noqa: E402
+from formats.dataset import DatasetHeader, Segment, read_dataset  # noqa: E402
+from formats.lerobot import TIMESTAMP_TOLERANCE_S, export_lerobot, import_lerobot  # noqa: E402
+from formats.states import EpisodeStates, StateSchema, write_states  # noqa: E402
+from sim.video import write_video  # noqa: E402
+
+FPS = 15
+SCHEMA = StateSchema(("j1", "j2"), ("a1",), robot="toy")
+
+
+def _toy_dataset(root, states=True, frames=(12, 9)):
+    """Two tiny greeting-like episodes (a response overlapping the robot's action), 8x8 video."""
+    labels, actors = ("sd", "reward", "response"), {"sd": "robot", "reward": "robot", "response": "human"}
+    header = DatasetHeader(task="toy", labels=labels, actors=actors, fps=FPS, width=8, height=8, cameras=("cam",),
+                           render_preset="fast", seed=1, episodes=len(frames), may_overlap=(("response", "sd"),),
+                           states=SCHEMA if states else None)
+    record = json.loads(json.dumps(header.to_json()))
+    if not states:
+        record["version"] = 2
+    write_json_atomic(root / "dataset.json", record)
+    rng = np.random.default_rng(0)
+    for index, count in enumerate(frames):
+        folder = root / "episodes" / f"{index:06d}"
+        folder.mkdir(parents=True)
+        segments = [Segment.from_times("sd", "robot", 0.1, 0.4, FPS), Segment.from_times("response", "human", 0.3, 0.5, FPS),
+                    Segment.from_times("reward", "robot", 0.5, count / FPS, FPS)]
+        write_json_atomic(folder / "segments.json", [s.to_json() for s in segments])
+        write_video(folder / "video.mp4", (rng.integers(0, 255, (8, 8, 3), dtype=np.uint8) for _ in range(count)), FPS)
+        meta = {"seed": index, "success": True, "duration_s": round(count / FPS, 6), "frames": count, "video": "video.mp4"}
+        if states:
+            values = rng.normal(size=(count, 5)).astype(np.float32)
+            write_states(folder / "states.npz", EpisodeStates(values[:, :2], values[:, 2:4], values[:, 4:],
+                                                              np.zeros((count, 0, 7), np.float32)))
+            meta["states"] = "states.npz"
+        write_json_atomic(folder / "meta.json", meta)
+    return root
+
+
+def _check_export(data, out):
+    """The export read back: schema, frames against the videos, timestamps, sub-tasks against segments.json."""
+    dataset = read_dataset(data)
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and isinstance(info["fps"], int) and info["fps"] == dataset.fps
+    frames = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet").to_pydict()
+    episodes = pq.read_table(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    features = info["features"]
+    assert set(frames) == {k for k, f in features.items() if f["dtype"] != "video"}
+    assert info["total_frames"] == len(frames["index"]) == sum(e.meta["frames"] for e in dataset.episodes)
+    assert frames["index"] == list(range(info["total_frames"]))
+    assert pq.read_table(out / "meta" / "tasks.parquet").to_pandas().index.tolist() == [dataset.task]
+    stats = json.loads((out / "meta" / "stats.json").read_text())
+    assert set(stats) == set(frames)
+    [key] = [k for k, f in features.items() if f["dtype"] == "video"]
+    with av.open(str(out / info["video_path"].format(video_key=key, chunk_index=0, file_index=0))) as container:
+        times = [float(f.pts * f.time_base) for f in container.decode(video=0)]
+    assert len(times) == info["total_frames"], "one video frame per data row"
+    for number, (episode, row) in enumerate(zip(dataset.episodes, episodes)):
+        span = slice(row["dataset_from_index"], row["dataset_to_index"])
+        assert row["length"] == episode.meta["frames"] == span.stop - span.start
+        assert frames["frame_index"][span] == list(range(row["length"]))
+        expected = row[f"videos/{key}/from_timestamp"] + np.asarray(frames["timestamp"][span], dtype=np.float64)
+        assert np.abs(np.asarray(times[span]) - expected).max() < TIMESTAMP_TOLERANCE_S
+        assert np.abs(np.diff(frames["timestamp"][span]) - 1 / info["fps"]).max() < TIMESTAMP_TOLERANCE_S
+        assert row["sparse_subtask_names"] == [s.label for s in episode.segments]
+        assert row["sparse_subtask_start_times"] == [s.start_s for s in episode.segments]
+        assert row["sparse_subtask_end_times"] == [s.end_s for s in episode.segments]
+        assert row["sparse_subtask_start_frames"] == [s.start_frame for s in episode.segments]
+        assert row["sparse_subtask_end_frames"] == [s.end_frame for s in episode.segments]
+    return info, frames, episodes
+
+
+def test_tea_exports_to_lerobot_and_comes_back_with_the_same_segments_and_states(tiny_tea, tmp_path):
+    out = tmp_path / "lerobot"
+    summary = export_lerobot(tiny_tea, out, repo_id="tlfd/tea-tiny")
+    assert summary.states and summary.episodes == 4
+    info, frames, _ = _check_export(tiny_tea, out)
+    assert info["robot_type"] == "yumi" and len(frames["observation.ee_pose"][0]) == 14
+    assert info["features"]["observation.state"]["names"][0] == "yumi/left_joint_1"
+    back = tmp_path / "back"
+    import_lerobot(out, back)
+    assert (back / "dataset.json").read_bytes() == (tiny_tea / "dataset.json").read_bytes()
+    for episode in sorted((tiny_tea / "episodes").iterdir()):
+        for name in ("segments.json", "states.npz", "meta.json"):
+            assert (back / "episodes" / episode.name / name).read_bytes() == (episode / name).read_bytes(), name
+    assert len(read_dataset(back, media="decode").episodes) == 4
+
+
+def test_overlapping_subtasks_and_their_per_frame_index(tmp_path):
+    data = _toy_dataset(tmp_path / "data")
+    export_lerobot(data, tmp_path / "out")
+    _, frames, episodes = _check_export(data, tmp_path / "out")
+    first = frames["subtask_index"][:episodes[0]["length"]]
+    # sd [0.1, 0.4) is frames 2-5, response [0.3, 0.5) frames 5-7, reward from frame 8: frame 5 has two.
+    assert first[:9] == [-1, -1, 0, 0, 0, -1, 2, 2, 1]
+    assert frames["observation.state"][0] == pytest.approx(np.load(data / "episodes/000000/states.npz")["joint_position"][0])
+
+
+def test_a_version_2_dataset_exports_video_and_subtasks_only_and_says_so(tmp_path, capsys):
+    data = _toy_dataset(tmp_path / "data", states=False)
+    assert main(["export", "lerobot", str(data), str(tmp_path / "out")]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == \
+        f"{data}: no per-frame states (a version 2 dataset): exported video and sub-tasks only"
+    info, _, _ = _check_export(data, tmp_path / "out")
+    assert "observation.state" not in info["features"] and "action" not in info["features"]
+
+
+def test_an_existing_out_is_refused_without_overwrite(tmp_path, capsys):
+    data = _toy_dataset(tmp_path / "data")
+    out = tmp_path / "out"
+    assert main(["export", "lerobot", str(data), str(out)]) == 0
+    before = (out / "meta" / "info.json").stat().st_mtime_ns
+    assert main(["export", "lerobot", str(data), str(out)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"tlfd: error: {out}: exists; give --overwrite to replace it, or choose another OUT"]
+    assert (out / "meta" / "info.json").stat().st_mtime_ns == before
+    assert main(["export", "lerobot", str(data), str(out), "--overwrite"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "out"], "no temporary folder is left"
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda info: info.update(fps=14.5), "fps must be a positive integer, got 14.5"),
+    (lambda info: info.update(codebase_version="v2.1"), "codebase_version is 'v2.1'"),
+    (None, "no such file"),
+])
+def test_bad_lerobot_input_is_one_line_naming_the_file_and_writes_nothing(tmp_path, capsys, edit, message):
+    data = _toy_dataset(tmp_path / "data", frames=(9,))
+    export_lerobot(data, tmp_path / "lr")
+    info_path = tmp_path / "lr" / "meta" / "info.json"
+    if edit is None:
+        info_path.unlink()
+    else:
+        info = json.loads(info_path.read_text())
+        edit(info)
+        info_path.write_text(json.dumps(info))
+    assert main(["import", "lerobot", str(tmp_path / "lr"), str(tmp_path / "back")]) == 2
+    [line] = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"tlfd: error: {info_path}: ") and message in line
+    assert not (tmp_path / "back").exists() and not (tmp_path / ".back.tmp").exists()
+
+
+def test_episodes_without_subtask_labels_are_refused(tmp_path, capsys):
+    data = _toy_dataset(tmp_path / "data", frames=(9,))
+    export_lerobot(data, tmp_path / "lr")
+    (tmp_path / "lr" / "meta" / "tlfd.json").unlink()  # a LeRobot dataset that is not one of our exports
+    path = tmp_path / "lr" / "meta" / "episodes" / "chunk-000" / "file-000.parquet"
+    table = pq.read_table(path)
+    names = table.schema.get_field_index("sparse_subtask_names")
+    import pyarrow as pa
+
+    pq.write_table(table.set_column(names, "sparse_subtask_names", pa.array([[]], pa.list_(pa.string()))), path)
+    assert main(["import", "lerobot", str(tmp_path / "lr"), str(tmp_path / "back")]) == 2
+    assert "has no sub-task labels" in capsys.readouterr().err and not (tmp_path / "back").exists()
+
+
+def test_a_foreign_lerobot_dataset_imports_with_rules_from_its_segments(tmp_path):
+    data = _toy_dataset(tmp_path / "data")
+    export_lerobot(data, tmp_path / "lr")
+    (tmp_path / "lr" / "meta" / "tlfd.json").unlink()
+    shutil.rmtree(tmp_path / "data")
+    summary = import_lerobot(tmp_path / "lr", tmp_path / "back", task="toy")
+    dataset = read_dataset(tmp_path / "back")
+    assert summary.states and dataset.header["may_overlap"] == [["response", "sd"]]
+    assert dataset.actors == {"sd": "robot", "response": "robot", "reward": "robot"}
+
+
+def test_validate_finds_states_of_the_wrong_shape_or_not_finite(tmp_path):
+    from formats.dataset import inspect_dataset
+
+    data = _toy_dataset(tmp_path / "data")
+    bad = np.zeros((12, 2), np.float32)
+    bad[3, 1] = np.nan
+    write_states(data / "episodes/000000/states.npz", EpisodeStates(bad, bad, bad[:, :1], np.zeros((12, 0, 7), np.float32)))
+    write_states(data / "episodes/000001/states.npz", EpisodeStates(*(np.zeros((8, 2), np.float32),) * 2,
+                                                                    np.zeros((8, 1), np.float32), np.zeros((8, 0, 7), np.float32)))
+    _, problems = inspect_dataset(data)
+    assert any("000000/states.npz: 'joint_position' holds values that are not finite (first at frame 3)" in p
+               for p in problems), problems
+    assert any("000001/states.npz: 'joint_position' is float32[8, 2], expected float32[9, 2]" in p for p in problems)
