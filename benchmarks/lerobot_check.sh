@@ -9,7 +9,9 @@
 # and torch < 2.12; 0.4.x needs torch < 2.11, so torch 2.9.1 and torchvision 0.24.1 from PyPI).
 # The check runs with HF_HUB_OFFLINE=1: nothing is fetched from the hub, the dataset is read from
 # LEROBOT_DIR only. It prints the features, every episode's frame count, and the largest gap
-# between each frame's timestamp and the one lerobot decoded (its tolerance is 1e-4 s).
+# between each frame's timestamp and frame_index / fps (lerobot itself refuses a decoded frame
+# further than 1e-4 s from its query). VIDEO_BACKEND (default pyav) picks lerobot's decoder:
+# torchcodec, its default, needs FFmpeg's shared libraries on the system (apt-get install ffmpeg).
 set -euo pipefail
 root="${1:?usage: lerobot_check.sh LEROBOT_DIR [REPO_ID] [VENV]}"
 repo_id="${2:-$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["repo_id"])' "$root/meta/tlfd.json")}"
@@ -18,7 +20,7 @@ if [ ! -x "$venv/bin/python" ]; then
   python3.11 -m venv "$venv"
   "$venv/bin/pip" install --quiet "lerobot==0.4.4" "torch==2.9.1" "torchvision==0.24.1"
 fi
-HF_HUB_OFFLINE=1 "$venv/bin/python" - "$root" "$repo_id" <<'PY'
+HF_HUB_OFFLINE=1 "$venv/bin/python" - "$root" "$repo_id" "${VIDEO_BACKEND:-pyav}" <<'PY'
 import sys
 import time
 
@@ -26,9 +28,9 @@ import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 import lerobot
 
-root, repo_id = sys.argv[1], sys.argv[2]
+root, repo_id, backend = sys.argv[1], sys.argv[2], sys.argv[3]
 start = time.perf_counter()
-dataset = LeRobotDataset(repo_id, root=root)
+dataset = LeRobotDataset(repo_id, root=root, video_backend=backend)
 print(f"lerobot {lerobot.__version__}: {repo_id} at {root}: {dataset.num_episodes} episodes, "
       f"{dataset.num_frames} frames at {dataset.fps} fps, video backend {dataset.video_backend}")
 print("features:", {k: (v["dtype"], tuple(v["shape"])) for k, v in dataset.features.items()})
