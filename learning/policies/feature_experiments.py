@@ -12,8 +12,8 @@
   the number of demonstrations;
 - **The paper's state** (``paper_state``: Fig. 4a, 4a by demonstrations and 4b again): the
   policies fitted on the last clip's features alone (section III-C). Our state adds *history* and
-  *seen* (:mod:`learning.policies.feature_state`), and *seen* (the R-GCN's reading of the clips) tells what
-  has been done whatever the features: on canonical-order tea it saturates the accuracy with few
+  *done* (:mod:`learning.policies.feature_state`), and *done* (the sub-tasks the demonstrator did before the
+  decision) tells what has been done whatever the features: on canonical-order tea it saturates the accuracy with few
   features of either ranking and few demonstrations, which leaves the rankings nothing to differ
   on. With the features alone, the ranking is what the policy sees;
 - **Table I**: accuracy with 0 to 40% of each held-out segment's frames removed (half from its

@@ -22,7 +22,8 @@ from formats.errors import ModelError, UserError
 from formats.jsonfile import read_json_object
 from learning.perception.modeling_itr import FeatureModel
 from learning.policies.bc.network import BC_HIDDEN, BcPolicy, bc_network, fit_bc
-from learning.policies.feature_state import Decisions, accuracy, all_decisions
+from learning.policies.completion import CompletionCheck, attempt_description, episode_examples, fit_completion
+from learning.policies.feature_state import Decisions, accuracy, concatenate_decisions, episode_decisions
 from learning.policies.maxent.configuration_maxent import FeaturePolicyConfig, MaxEntConfig
 from learning.policies.maxent.fit import MaxEntPolicy, fit_maxent
 from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData, VisualPolicy
@@ -110,9 +111,26 @@ def fit_policy(kind: str, decisions: Decisions, features: Sequence[int], n_actio
 
 POLICIES_FILE = "policies.json"
 
-# The state's parts, in order: recent and history over the top features, seen over the sub-tasks
-# (from the R-GCN; "seen" alone marks a file whose seen came from the backbone, refused).
-STATE = ["recent", "history", "seen:rgcn"]
+# The state's parts, in order: recent and history over the top features, done over the sub-tasks
+# (the policy's own choices that its completion check saw done). Files of the states before it
+# ("seen", "seen:rgcn": the R-GCN's readings) are refused.
+STATE = ["recent", "history", "done:own-choices-seen"]
+
+
+def _readings(model: FeatureModel, episodes: Sequence[Episode]) -> tuple[Decisions | None, dict]:
+    """The decisions of ``episodes`` and their completion examples, each frame through the backbone once."""
+    from learning.perception.modeling_itr import read_frames
+
+    parts, examples = [], {}
+    for episode in episodes:
+        frames = read_frames(episode, model.config.image_size)
+        rows = model.reduced_map(frames, frames[0])
+        parts.append(episode_decisions(model, episode, rows=rows))
+        for label, (done, undone) in episode_examples(episode, model.labels, rows, model.thresholds,
+                                                      model.config.clip_frames).items():
+            examples.setdefault(label, ([], []))[0].extend(done)
+            examples[label][1].extend(undone)
+    return (concatenate_decisions(parts) if parts else None), examples
 
 
 def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], folder: Path, top: int = 30,
@@ -126,7 +144,10 @@ def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], fold
 
     by_index = {e.index: e for e in episodes}
     train_ids = [i for i in model.record["split"]["train_episodes"] if i in by_index]
-    decisions = all_decisions(model, [by_index[i] for i in train_ids])
+    test_ids = [i for i in model.record["split"].get("test_episodes", []) if i in by_index]
+    decisions, examples = _readings(model, [by_index[i] for i in train_ids])
+    completion = fit_completion(examples, model.labels, 2 * model.config.bottleneck, l2=l2)
+    held_out = completion.scores(_readings(model, [by_index[i] for i in test_ids])[1]) if test_ids else None
     features = model.record["rankings"][ranking]["overall"][:min(top, model.config.bottleneck)]
     maxent = fit_policy("maxent", decisions, features, len(model.labels), l2=l2)
     bc = fit_policy("bc", decisions, features, len(model.labels), seed=seed)
@@ -138,17 +159,26 @@ def fit_and_save_policies(model: FeatureModel, episodes: Sequence[Episode], fold
               "training_decisions": len(decisions),
               "maxent": {"weights": maxent.weights.tolist(), "bias": maxent.bias.tolist()},
               "bc": {"hidden": BC_HIDDEN, "weights": "bc.pt"},
+              "completion": {**completion.to_dict(), "examples": {
+                  label: {"done": len(done), "not_done": len(undone)} for label, (done, undone) in examples.items()},
+                  "held_out": held_out},
               "train_accuracy": {"maxent": accuracy(maxent, decisions, features),
                                  "bc": accuracy(bc, decisions, features)}}
     write_json_atomic(folder / POLICIES_FILE, record)
     if report is not None:
         report(f"policies: max-entropy and BC fitted on {len(decisions)} decisions of {len(train_ids)} "
                f"demonstrations, top {len(features)} {ranking} features")
+        if held_out:
+            right = sum(v[kind][0] for v in held_out.values() for kind in v)
+            total = sum(v[kind][1] for v in held_out.values() for kind in v)
+            report(f"completion check: {right}/{total} held-out examples judged right (done and not done, "
+                   f"{len(test_ids)} held-out demonstrations)")
     return record
 
 
-def load_policies(folder: Path, labels: Sequence[str]) -> tuple[list[int], MaxEntPolicy, BcPolicy]:
-    """The saved policies of a feature folder: (features, max-entropy, BC)."""
+def load_policies(folder: Path, labels: Sequence[str],
+                  bottleneck: int) -> tuple[list[int], MaxEntPolicy, BcPolicy, CompletionCheck]:
+    """The saved policies of a feature folder: (features, max-entropy, BC, the completion check)."""
     import torch
 
     path = folder / POLICIES_FILE
@@ -171,7 +201,11 @@ def load_policies(folder: Path, labels: Sequence[str]) -> tuple[list[int], MaxEn
     except (FileNotFoundError, RuntimeError, OSError, EOFError) as error:
         raise ModelError(f"{folder / 'bc.pt'}: {str(error).splitlines()[0]}") from None
     network.eval()
-    return features, MaxEntPolicy(weights, bias), BcPolicy(network)
+    try:
+        completion = CompletionCheck.from_dict(record["completion"], labels, 2 * bottleneck)
+    except (KeyError, TypeError, ValueError) as error:
+        raise ModelError(f"{path}: field 'completion' malformed ({error})") from None
+    return features, MaxEntPolicy(weights, bias), BcPolicy(network), completion
 
 
 class FeaturePolicy(SubtaskVisualPolicy):
@@ -183,10 +217,10 @@ class FeaturePolicy(SubtaskVisualPolicy):
     scorer_name: ClassVar[str] = "maxent"  # which of policies.json's fits it uses
 
     def __init__(self, config: FeaturePolicyConfig, record: dict[str, Any], features_model, features: list[int],
-                 scorer) -> None:
+                 scorer, completion: CompletionCheck) -> None:
         super().__init__("observed")
         self.config, self.record = config, record
-        self.model, self.features, self.scorer = features_model, features, scorer
+        self.model, self.features, self.scorer, self.completion = features_model, features, scorer, completion
         self.labels = tuple(features_model.labels)
         self.latencies_s: list[float] = []
         self.reset()
@@ -198,7 +232,7 @@ class FeaturePolicy(SubtaskVisualPolicy):
         self._decided_at: float | None = None
         self._background: np.ndarray | None = None
         self._history: np.ndarray | None = None
-        self._seen: np.ndarray | None = None
+        self._done = np.zeros(len(self.labels))  # its own choices that it saw done
         self._last_action: str | None = None
         self._last: dict[str, Any] | None = None  # the last decision's state, for snapshots
 
@@ -217,15 +251,16 @@ class FeaturePolicy(SubtaskVisualPolicy):
             self._pending.append(frame)
             self._seen_until = float(t)
 
-    def state(self, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(state, recent, history, seen) after a clip of frames; the policy's memory is not yet updated."""
+    def clip_rows(self, clip: np.ndarray) -> np.ndarray:
+        """The backbone's reduced map ``(T, B)`` of a clip, the first frame seen as background."""
         with _OneThread():
-            recent, shown = self.model.clip_state(clip, self._background)
-        if not self.decisions:  # the first clip is the table before anything was done: it shows no sub-task
-            shown = np.zeros_like(shown)
+            return self.model.reduced_map(clip, self._background)
+
+    def state(self, rows: np.ndarray, done: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(state, recent, history) after a clip's reduced map ``rows``; the memory is not yet updated."""
+        recent = rows.max(axis=0) / np.maximum(self.model.thresholds, 1e-6)
         history = recent if self._history is None else np.maximum(self._history, recent)
-        seen = shown if self._seen is None else np.maximum(self._seen, shown)
-        return np.concatenate([recent[self.features], history[self.features], seen]), recent, history, seen
+        return np.concatenate([recent[self.features], history[self.features], done]), recent, history
 
     def attempt_too_short(self) -> tuple[str, float, float] | None:
         """(sub-task, span s, shortest demonstrated s) when the frames since the last decision span
@@ -238,35 +273,71 @@ class FeaturePolicy(SubtaskVisualPolicy):
             return None
         return self._last_action, span, float(shortest)
 
+    def judge_attempt(self, rows: np.ndarray) -> dict[str, Any] | None:
+        """Whether the sub-task chosen last got done, from the attempt's clip (``rows``): ``{"label",
+        "done", "why"}``, or None before the first decision. ``attempt_check`` says how: ``seen`` (the
+        completion check), ``timed`` (the ablation: long enough against the demonstrations' shortest)
+        or ``none`` (every attempt done)."""
+        label = self._last_action
+        if label is None:
+            return None
+        if self.config.attempt_check == "seen":
+            p = self.completion.probability(label, attempt_description(rows, self.model.thresholds))
+            done = p >= self.config.completion_threshold
+            return {"label": label, "done": done,
+                    "why": f"the completion check gives it p = {p:.2f} of done "
+                           f"(threshold {self.config.completion_threshold:g})"}
+        if self.config.attempt_check == "timed":
+            short = self.attempt_too_short()
+            return {"label": label, "done": short is None,
+                    "why": "it was seen for as long as its demonstrations" if short is None else
+                    f"it was seen for {short[1]:.1f} s, less than {self.config.attempt_share:g} of its shortest "
+                    f"demonstration ({short[2]:.1f} s)"}
+        return {"label": label, "done": True, "why": "every attempt is taken as done (attempt_check none)"}
+
+    def allowed(self, done: np.ndarray) -> np.ndarray:
+        """Which sub-tasks it may choose, as the training demonstrations did them: a demonstrated one,
+        each once (not one it saw done), and a terminal one only once it saw every other demonstrated
+        sub-task done (none left: any demonstrated one)."""
+        demonstrated = np.array([label in self.record["demonstrated"] for label in self.labels])
+        terminal = np.array([label in self.record["terminal"] for label in self.labels])
+        allowed = demonstrated & (done == 0)
+        if not np.all(done[demonstrated & ~terminal] == 1):
+            allowed &= ~terminal
+        return allowed if allowed.any() else demonstrated
+
     def _decide(self, t: float) -> str | None:
         if not self._pending:
             return None  # nothing seen since the last decision: no new state to decide on
         from learning.perception.modeling_itr import clip_indices
 
         began = time.perf_counter()
-        short = self.attempt_too_short()
-        if short is not None:  # not done: decide again from the state before the attempt (see the module docstring)
-            last = self._last
-            choice = int(np.argmax(last["probabilities"]))
-            label = self.labels[choice]
-            self.latencies_s.append(time.perf_counter() - began)
-            self._last = {**last, "t": t, "frames": len(self._pending), "short": short}
-            self._pending, self._decided_at, self._last_action = [], t, label
-            self.decisions.append(Decision(t, label, "action", float(last["probabilities"][choice])))
-            return label
         pending = np.stack(self._pending)
         clip = pending[clip_indices(0, len(pending), self.model.config.clip_frames)]
-        state, recent, history, seen = self.state(clip)
-        probabilities = self.scorer.probabilities(state[None])[0]
-        choice = int(np.argmax(probabilities))
+        rows = self.clip_rows(clip)
+        judged = self.judge_attempt(rows)
+        preview = np.concatenate(list(pending[clip_indices(0, len(pending), PREVIEW_FRAMES)]), axis=1)
+        if judged is not None and not judged["done"]:
+            # Not done: the attempt leaves no trace in the memory, and the policy decides again from the
+            # state it decided on last time: it chooses the same sub-task, and tries again.
+            last = self._last
+            probabilities = last["probabilities"]
+            self._last = {**last, "t": t, "frames": len(pending), "preview": preview, "judged": judged}
+        else:
+            if judged is not None:
+                self._done = self._done.copy()
+                self._done[self.labels.index(judged["label"])] = 1.0
+            state, recent, history = self.state(rows, self._done)
+            probabilities = self.scorer.probabilities(state[None])[0]
+            self._history = history
+            self._last = {"t": t, "probabilities": probabilities, "recent": recent, "history": history,
+                          "frames": len(pending), "preview": preview, "judged": judged}
+        allowed = self.allowed(self._done)
+        choice = int(np.argmax(np.where(allowed, probabilities, -np.inf)))
+        self._last["allowed"] = allowed
         self.latencies_s.append(time.perf_counter() - began)
         label = self.labels[choice]
-        preview = pending[clip_indices(0, len(pending), PREVIEW_FRAMES)]
-        self._last = {"t": t, "probabilities": probabilities, "recent": recent, "history": history,
-                      "seen": seen, "frames": len(pending), "preview": np.concatenate(list(preview), axis=1),
-                      "short": None}
-        self._history, self._seen, self._pending, self._last_action = history, seen, [], label
-        self._decided_at = t
+        self._pending, self._decided_at, self._last_action = [], t, label
         self.decisions.append(Decision(t, label, "action", float(probabilities[choice])))
         return label
 
@@ -278,15 +349,15 @@ class FeaturePolicy(SubtaskVisualPolicy):
         candidates = {label: float(p) for label, p in zip(self.labels, last["probabilities"])}
         shown = self.features[:10]
         rows = "\n".join(f"| {f} | {last['recent'][f]:.2f} | {last['history'][f]:.2f} |" for f in shown)
-        seen = ", ".join(f"{label} {p:.2f}" for label, p in zip(self.labels, last["seen"]))
-        short = last["short"]
-        retry = "" if short is None else (
-            f"the attempt at {short[0]} was seen for {short[1]:.1f} s, less than {self.config.attempt_share:g} of "
-            f"its shortest demonstration ({short[2]:.1f} s): taken as not done, decided again from the state "
-            f"before it\n\n")
+        done = ", ".join(label for label, d in zip(self.labels, self._done) if d) or "nothing"
+        held = ", ".join(label for label, a in zip(self.labels, last["allowed"]) if not a) or "none"
+        judged = last["judged"]
+        verdict = "" if judged is None else (
+            f"the attempt at {judged['label']}: {judged['why']}: "
+            f"{'done' if judged['done'] else 'taken as not done, decided again from the state before it'}\n\n")
         text = (f"**last decision at {last['t']:.1f} s**: {self._last_action} "
-                f"(p = {max(candidates.values()):.3f}) from a clip of {last['frames']} frames\n\n{retry}"
-                f"seen done (the R-GCN's most probable over a clip so far): {seen}\n\n"
+                f"(p = {candidates[self._last_action]:.3f}) from a clip of {last['frames']} frames\n\n{verdict}"
+                f"done (its own choices it saw done): {done}; not to be chosen now: {held}\n\n"
                 f"{self.type} over the top {len(self.features)} {self.config.ranking} features; the first ten "
                 f"(value / threshold):\n\n| feature | recent | history |\n|---|---|---|\n{rows}")
         return PolicySnapshot(t, candidates, {"frames_since_decision": float(len(self._pending))}, text,
@@ -312,19 +383,23 @@ class FeaturePolicy(SubtaskVisualPolicy):
         record = read_json_object(path, ModelError, hint=f"train with `tlfd train TASK --features --policy {cls.type}`")
         if record.get("format") != FORMAT or record.get("version") != VERSION:
             raise ModelError(f"{path}: not a {FORMAT} version {VERSION} file")
-        if not (isinstance(record.get("terminal"), list) and record["terminal"]
-                and isinstance(record.get("training"), dict)):
-            raise ModelError(f"{path}: fields 'terminal' (sub-tasks) and 'training' (an object) are needed")
+        terminal, demonstrated = record.get("terminal"), record.get("demonstrated")
+        if not (isinstance(terminal, list) and terminal and isinstance(demonstrated, list)
+                and set(terminal) <= set(demonstrated) and isinstance(record.get("training"), dict)):
+            raise ModelError(f"{path}: fields 'terminal' and 'demonstrated' (sub-tasks, the first among the second) "
+                             f"and 'training' (an object) are needed; retrain with `tlfd train TASK --features`")
         durations = record.get("durations_s", {})
         if not (isinstance(durations, dict) and all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in durations.values())):
             raise ModelError(f"{path}: 'durations_s' must map sub-tasks to positive seconds")
         features_model = FeatureModel.load(model_dir / "features")
-        features, maxent, bc = load_policies(model_dir / "features", features_model.labels)
+        features, maxent, bc, completion = load_policies(model_dir / "features", features_model.labels,
+                                                         features_model.config.bottleneck)
         if len(features) != min(config.top_features, features_model.config.bottleneck):
             raise ModelError(f"{model_dir / 'features' / 'policies.json'}: fitted on {len(features)} features, "
                              f"config.json asks for the top {config.top_features}")
-        return cls(config, record, features_model, features, maxent if cls.scorer_name == "maxent" else bc)
+        return cls(config, record, features_model, features, maxent if cls.scorer_name == "maxent" else bc,
+                   completion)
 
     @classmethod
     def train(cls, data: TrainingData, out_dir: Path, config: FeaturePolicyConfig | None = None,
@@ -346,6 +421,8 @@ class FeaturePolicy(SubtaskVisualPolicy):
         write_json_atomic(out_dir / "model.json", {
             "format": FORMAT, "version": VERSION, "policy": cls.type, "task": data.dataset.task,
             "terminal": terminal_subtasks(episodes), "durations_s": shortest_durations(episodes),
+            "demonstrated": [label for label in data.features.labels
+                             if any(s.label == label for e in episodes for s in e.segments)],
             "features": fitted["features"], "ranking": fitted["ranking"],
             "training": {**data.info, "test_groups": split.get("test", []), "train_groups": split.get("train", [])}})
         if report is not None:

@@ -12,10 +12,12 @@ top-N features of a ranking, each feature's value over its threshold:
   (``--order varied``): after add_water, any of teabag, sugar and milk may follow, and only what
   has been done tells which are left. A feature that fired in any earlier sub-task stays high in
   the history, which carries that.
-- *seen* (ours): for each sub-task, the most the R-GCN's probability of it has reached over the
-  clips so far (each decision's clip after the first, classified from its ITR graph): what the video
-  has shown being done. The two feature halves alone do not tell which sub-tasks are still to do
-  once the effects look alike (a stirred cup beside one with sugar); the R-GCN's reading does.
+- *done* (ours): for each sub-task, 1 when it is done. In a demonstration these are the segments
+  before the decision: the demonstrator's own choices, each of which happened. In the loop they are
+  the policy's own choices that its completion check (:mod:`learning.policies.completion`) saw done.
+  The two feature halves alone do not tell which sub-tasks are still to do once the effects look
+  alike (a stirred cup is an unstirred one with a spoon laid back beside it); what the robot chose
+  and saw happen does.
 
 **Frame loss** (the paper's Table I): a fraction F of each segment's frames is removed before its
 clip is sampled, half from its start and half from its end (the paper: 20% of 64 frames is 12).
@@ -37,13 +39,13 @@ from learning.perception.modeling_itr import FeatureModel, clip_indices, read_fr
 
 @dataclass
 class Decisions:
-    """Every decision of some episodes: the two state halves over all B features, and the action."""
+    """Every decision of some episodes: the two feature halves over all B features, what is done, and the action."""
 
     recent: np.ndarray  # (n, B)
     history: np.ndarray  # (n, B)
     actions: np.ndarray  # (n,) index into the labels
     episodes: np.ndarray  # (n,) the episode's index
-    seen: np.ndarray | None = None  # (n, labels); None: a state of the two feature halves only
+    done: np.ndarray | None = None  # (n, labels) of 0/1; None: a state of the two feature halves only
     recent_only: bool = False  # the paper's state alone (section III-C): the last clip's features
 
     def states(self, features: Sequence[int]) -> np.ndarray:
@@ -51,17 +53,17 @@ class Decisions:
         if self.recent_only:
             return self.recent[:, features]
         parts = [self.recent[:, features], self.history[:, features]]
-        return np.concatenate(parts + ([self.seen] if self.seen is not None else []), axis=1)
+        return np.concatenate(parts + ([self.done] if self.done is not None else []), axis=1)
 
     def of(self, episodes: Sequence[int]) -> "Decisions":
         keep = np.isin(self.episodes, np.asarray(list(episodes)))
         return Decisions(self.recent[keep], self.history[keep], self.actions[keep], self.episodes[keep],
-                         None if self.seen is None else self.seen[keep], self.recent_only)
+                         None if self.done is None else self.done[keep], self.recent_only)
 
     def paper_state(self) -> "Decisions":
         """The same decisions with the paper's state only (*recent*): what the features alone carry,
-        without the history and *seen* that tell what has been done."""
-        return Decisions(self.recent, self.history, self.actions, self.episodes, self.seen, True)
+        without the history and *done* that tell what has been done."""
+        return Decisions(self.recent, self.history, self.actions, self.episodes, self.done, True)
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -76,41 +78,56 @@ def trimmed(start: int, end: int, frame_loss: float) -> tuple[int, int]:
     return (start, end) if end > start else (start, start + 1)
 
 
-def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float = 0.0,
-                      frames: np.ndarray | None = None) -> Decisions:
-    """The decisions of one demonstration (see the module's docstring)."""
-    config = model.config
-    frames = read_frames(episode, config.image_size) if frames is None else frames
+def segment_clips(model: FeatureModel, episode: Episode, n_frames: int,
+                  frame_loss: float = 0.0) -> list[tuple[str, np.ndarray]]:
+    """Each decision's (label chosen, frame indices of the clip it is decided on) in a video of
+    ``n_frames``: for the first, the frames before the first segment; for the others, the segment
+    just done, less ``frame_loss``."""
+    count = model.config.clip_frames
     segments = sorted((s for s in episode.segments if s.label in model.labels), key=lambda s: s.start_frame)
-    recent, shown, actions = [], [], []
+    clips = []
     for j, segment in enumerate(segments):
         if j == 0:
-            start, end = 0, max(1, min(segment.start_frame, len(frames)))
+            start, end = 0, max(1, min(segment.start_frame, n_frames))
         else:
             previous = segments[j - 1]
-            start, end = trimmed(previous.start_frame, min(previous.end_frame, len(frames)), frame_loss)
-        features, probabilities = model.clip_state(frames[clip_indices(start, end, config.clip_frames)], frames[0])
-        recent.append(features)
-        # The first decision's clip is the table before anything was done: it shows no sub-task.
-        shown.append(probabilities if j else np.zeros_like(probabilities))
-        actions.append(model.labels.index(segment.label))
-    recent_array = np.array(recent).reshape(len(recent), config.bottleneck)
-    shown_array = np.array(shown).reshape(len(shown), len(model.labels))
-    history = np.maximum.accumulate(recent_array, axis=0) if len(recent) else recent_array
-    seen = np.maximum.accumulate(shown_array, axis=0) if len(shown) else shown_array
-    return Decisions(recent_array, history, np.array(actions, dtype=np.int64),
-                     np.full(len(actions), episode.index, dtype=np.int64), seen)
+            start, end = trimmed(previous.start_frame, min(previous.end_frame, n_frames), frame_loss)
+        clips.append((segment.label, clip_indices(start, end, count)))
+    return clips
+
+
+def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float = 0.0,
+                      frames: np.ndarray | None = None, rows: np.ndarray | None = None) -> Decisions:
+    """The decisions of one demonstration (see the module's docstring); ``rows``: the reduced map of
+    every frame of the episode, when it is at hand."""
+    if rows is None:
+        frames = read_frames(episode, model.config.image_size) if frames is None else frames
+        rows = model.reduced_map(frames, frames[0])
+    clips = segment_clips(model, episode, len(rows), frame_loss)
+    thresholds = np.maximum(model.thresholds, 1e-6)
+    recent = np.array([rows[indices].max(axis=0) / thresholds for _, indices in clips]).reshape(
+        len(clips), model.config.bottleneck)
+    actions = np.array([model.labels.index(label) for label, _ in clips], dtype=np.int64)
+    # Done before decision j: the segments before it, each of which the demonstrator did.
+    done = np.zeros((len(clips), len(model.labels)))
+    for j in range(1, len(clips)):
+        done[j] = done[j - 1]
+        done[j, actions[j - 1]] = 1.0
+    history = np.maximum.accumulate(recent, axis=0) if len(recent) else recent
+    return Decisions(recent, history, actions, np.full(len(actions), episode.index, dtype=np.int64), done)
 
 
 def all_decisions(model: FeatureModel, episodes: Sequence[Episode], frame_loss: float = 0.0,
                   progress: bool = False) -> Decisions:
     from tqdm import tqdm
 
-    parts = [episode_decisions(model, e, frame_loss)
-             for e in tqdm(episodes, desc=f"decisions (frame loss {frame_loss:.0%})", unit="episode",
-                           disable=not progress)]
+    return concatenate_decisions([episode_decisions(model, e, frame_loss) for e in tqdm(
+        episodes, desc=f"decisions (frame loss {frame_loss:.0%})", unit="episode", disable=not progress)])
+
+
+def concatenate_decisions(parts: Sequence[Decisions]) -> Decisions:
     return Decisions(*(np.concatenate([getattr(p, name) for p in parts])
-                       for name in ("recent", "history", "actions", "episodes", "seen")))
+                       for name in ("recent", "history", "actions", "episodes", "done")))
 
 
 def accuracy(policy, decisions: Decisions, features: Sequence[int]) -> float:

@@ -16,6 +16,7 @@ from learning.perception.configuration_itr import ItrConfig
 from learning.perception.window import PerceptionWindow
 from learning.policies.factory import make_policy
 from learning.policies.bc.modeling_bc import BcFeaturePolicy
+from learning.policies.completion import CompletionCheck
 from learning.policies.maxent.modeling_maxent import MaxEntFeaturePolicy
 from learning.policies.pretrained import CameraFrames, VisualPolicy
 
@@ -89,9 +90,10 @@ def test_the_policy_sees_camera_frames_only_and_chooses_while_the_robot_is_idle(
         VisualPolicy.see(policy, PerceptionWindow(0.0, 1.0, np.zeros(1), np.zeros((1, 32, 32, 3), np.uint8)))
 
 
-def test_an_attempt_too_short_to_be_the_subtask_is_taken_as_not_done_and_tried_again(trained):
+def test_the_timed_ablation_takes_an_attempt_too_short_to_be_the_subtask_as_not_done(trained):
     data, root = trained
     policy = make_policy(root / "maxent")
+    policy.config.attempt_check = "timed"  # the ablation of config.json; "seen" is the default
     # model.json keeps each sub-task's shortest demonstrated duration (from the training split).
     train = set(policy.training["features"]["split"]["train_episodes"])
     shortest = {}
@@ -112,14 +114,14 @@ def test_an_attempt_too_short_to_be_the_subtask_is_taken_as_not_done_and_tried_a
     film(0.0, 1.0)
     first = policy.decide(1.0)
     before = policy.snapshot(1.0)
-    history, seen = policy._history, policy._seen
+    history, done = policy._history, policy._done
     # An attempt seen for 3 s, far less than 0.9 of the shortest demonstration: not done. The policy
     # decides again from the state before it, so it chooses the same sub-task with the same odds.
     film(1.0, 4.0)
     assert policy.decide(4.0) == first
     again = policy.snapshot(4.0)
     assert again.candidates == before.candidates and "taken as not done" in again.text
-    assert policy._history is history and policy._seen is seen  # the attempt left no trace in the memory
+    assert policy._history is history and policy._done is done  # the attempt left no trace in the memory
     # An attempt as long as the demonstrations: a new state from its own frames (those since 4.0 s only).
     span = policy.config.attempt_share * policy.record["durations_s"][first] + 0.5
     frames = film(4.0, 4.0 + span)
@@ -205,9 +207,9 @@ def test_the_bc_baseline_reads_the_same_features_and_state(trained, tmp_path):
         assert p.snapshot(0.4).images["clip"].shape == (32, 32 * 8, 3)
 
 
-def test_seen_is_the_r_gcns_reading_of_each_clip_after_the_first_in_training_and_in_the_loop(trained):
+def test_done_is_the_demonstrators_choices_in_training_and_its_own_choices_seen_done_in_the_loop(trained):
     from formats.dataset import read_dataset
-    from learning.perception.modeling_itr import clip_indices, read_frames
+    from learning.perception.modeling_itr import read_frames
     from learning.policies.feature_state import episode_decisions
 
     data, root = trained
@@ -215,25 +217,28 @@ def test_seen_is_the_r_gcns_reading_of_each_clip_after_the_first_in_training_and
     model = policy.model
     episode = read_dataset(data).episodes[0]
     frames = read_frames(episode, model.config.image_size)
-    first = sorted(episode.segments, key=lambda s: s.start_frame)[0]
+    first, second = sorted(episode.segments, key=lambda s: s.start_frame)[:2]
     decisions = episode_decisions(model, episode, frames=frames)
-    # Training: the first decision's clip is the table before anything was done, which shows no
-    # sub-task; the next decision's seen is the R-GCN's reading of the first segment's clip.
-    segment_clip = frames[clip_indices(first.start_frame, first.end_frame, model.config.clip_frames)]
-    _, shown = model.clip_state(segment_clip, frames[0])
-    assert np.all(decisions.seen[0] == 0)
-    np.testing.assert_allclose(decisions.seen[1], shown)
-    assert shown.sum() == pytest.approx(1.0) or shown.sum() == 0  # a distribution over sub-tasks, or no event
-    # The loop: the same, from the frames the policy was handed.
+    # Training: nothing is done at the first decision; at the second, the first segment's sub-task.
+    assert np.all(decisions.done[0] == 0)
+    assert decisions.done[1].tolist() == [float(label == first.label) for label in model.labels]
+    # The loop: its own choice counts as done only when the completion check sees it done.
     times = np.arange(len(frames)) / 10.0
     policy.see(CameraFrames(times[:first.start_frame], frames[:first.start_frame]))
-    assert policy.decide(float(times[first.start_frame])) is not None
-    assert np.all(policy._last["seen"] == 0)
+    policy._decide(float(times[first.start_frame]))
+    policy._last_action = first.label  # as if it had chosen the demonstrator's sub-task
     segment = slice(first.start_frame, first.end_frame)
     policy.see(CameraFrames(times[segment], frames[segment]))
-    assert policy.decide(float(times[first.end_frame - 1])) is not None
-    # Its clip is sampled from the segment's frames as the training clip was: the same reading.
-    np.testing.assert_allclose(policy._last["seen"], shown, atol=1e-6)
+    policy.completion = CompletionCheck(policy.labels, np.zeros_like(policy.completion.weights),
+                                        np.full(len(policy.labels), -5.0))  # sees nothing done
+    policy.config.completion_threshold = 0.5
+    assert policy._decide(float(times[first.end_frame - 1])) == first.label  # not done: tried again
+    assert np.all(policy._done == 0) and "taken as not done" in policy.snapshot(0.0).text
+    policy.completion = CompletionCheck(policy.labels, np.zeros_like(policy.completion.weights),
+                                        np.full(len(policy.labels), 5.0))  # sees every attempt done
+    policy.see(CameraFrames(times[segment] + 100.0, frames[segment]))
+    assert policy._decide(200.0) == second.label  # done: the other sub-task, the last one only now
+    assert policy._done.tolist() == decisions.done[1].tolist()
 
 
 @pytest.mark.slow

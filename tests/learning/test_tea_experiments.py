@@ -47,14 +47,14 @@ def test_fig4a_by_demonstrations_separates_the_rankings_and_shares_fig4b_subsets
 
 
 def test_the_papers_state_is_the_last_clips_features_alone():
-    """*seen* that names the next sub-task carries the full state; the paper's state (the recent
+    """*done* that names the next sub-task carries the full state; the paper's state (the recent
     features, noise here) does not have it."""
     rng = np.random.default_rng(5)
     train_ids, test_ids = list(range(6)), list(range(6, 9))
     train, test = (_decisions(ids, rng) for ids in (train_ids, test_ids))
     for decisions in (train, test):
         decisions.recent[:] = rng.uniform(0.0, 1.0, size=decisions.recent.shape)
-        decisions.seen = np.eye(CLASSES)[decisions.actions]
+        decisions.done = np.eye(CLASSES)[decisions.actions]
     paper = train.paper_state()
     assert np.array_equal(paper.states([3, 1]), train.recent[:, [3, 1]])
     assert paper.of([0, 1]).recent_only and len(paper.of([0, 1])) == 2 * STEPS

@@ -26,8 +26,12 @@ class FeaturePolicyConfig(ConfigFile):
     window_frames: int = 10
     stride_frames: int = 10
     fps: float = 10.0
-    # ours: an attempt at a sub-task seen for less than this share of the shortest time the
-    # training demonstrations took for it is taken as not done (0: every attempt counts as done).
+    # ours: how the policy judges whether the sub-task it chose got done. "seen": the completion
+    # check learned from the demonstrations' frames (learning/policies/completion.py) gives it at
+    # least completion_threshold; "timed" (the ablation, issue 33): its frames span at least
+    # attempt_share of the shortest time the training demonstrations took for it; "none": always.
+    attempt_check: str = "seen"
+    completion_threshold: float = 0.5
     attempt_share: float = 0.9
     # Unused by the policy (its split is the features'); kept for the training command's split.
     test_fraction: float = 0.25
@@ -41,6 +45,9 @@ class FeaturePolicyConfig(ConfigFile):
             (self.window_frames > 0 and self.stride_frames == self.window_frames,
              "window_frames must be > 0 and stride_frames equal to it (each frame seen once)"),
             (self.fps > 0, "fps must be > 0"),
+            (self.attempt_check in ("seen", "timed", "none"),
+             f"attempt_check must be 'seen', 'timed' or 'none', got {self.attempt_check!r}"),
+            (0.0 < self.completion_threshold < 1.0, "completion_threshold must be in (0, 1)"),
             (0.0 <= self.attempt_share <= 1.0, "attempt_share must be in [0, 1]"),
             (0.0 < self.test_fraction < 1.0, "test_fraction must be in (0, 1)"),
         ]

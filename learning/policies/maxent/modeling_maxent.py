@@ -15,29 +15,31 @@ frames alone:
   demonstration's segment is.
 - *history*: the element-wise maximum of every recent half so far (what has been done, for
   varied orders);
-- *seen*: for each sub-task, the most the R-GCN's probability of it (over the ITR graph of a
-  decision's clip, every clip but the first) has reached so far: what the video has shown being done.
+- *done*: for each sub-task, 1 once the policy chose it and saw it done (below).
 - The background of the backbone's input is the first frame the policy saw.
 
-The policy picks the most probable sub-task (the policy's mode; ties: the first label). A frame
-the camera lost is simply absent; with no frame since the last decision the policy waits (a
-camera that loses every frame gets no decision, and the episode times out). A skill that failed
-is seen, not reported: the policy chooses again from the frames of the attempt, and repeating the
-sub-task is a valid choice.
+What the policy receives: the frames and their times, and the question ``decide(t)``, asked only
+while the robot is idle (so the frames between two decisions are one attempt at the sub-task it
+chose: the robot knows when its own motion ended). It remembers its own choices. It is never told
+whether a sub-task worked.
 
-**An attempt too short to be the sub-task.** The frames of a failed attempt look like the sub-task
-begun (an arm reaching for the jug), and the R-GCN reads them as that sub-task: with no more than
-the above, the policy takes a slipped grasp for milk added. So the policy also reasons about the
-attempt's interval. ``model.json``'s ``durations_s`` holds each sub-task's shortest duration in
-the training demonstrations. When the frames since the policy's last decision span less than
-``attempt_share`` (0.9) of that duration for the sub-task it chose, the attempt is taken as not
-done: its frames are set aside, the memory (*history*, *seen*) stays as it was before it, and the
-policy decides again from the state it decided on last time. That state is unchanged, so it
-chooses the same sub-task again: it retries. The span is measured on the camera's frame times from
-the policy's own decision times; the loop asks for a decision only while the robot is idle, so
-the span is the attempt's, with up to a second of waiting. An attempt that fails late, after most
-of its duration, is not caught this way. A ``model.json`` without ``durations_s`` takes every
-attempt as done.
+The policy picks the most probable sub-task (the policy's mode; ties: the first label) among those
+it may choose: as in every demonstration, each sub-task once (not one it saw done), and a terminal
+one only once it saw every other demonstrated sub-task done. A frame the camera lost is simply
+absent; with no frame since the last decision the policy waits (a camera that loses every frame
+gets no decision, and the episode times out).
+
+**Whether the attempt happened** is seen: at each decision after the first, the completion check
+(:mod:`learning.policies.completion`, learned from the demonstrations' frames) reads the clip of
+the attempt just made. Judged done, the sub-task enters *done* and the clip becomes *recent*.
+Judged not done (a failed skill: the frames of a failed attempt look like the sub-task begun, and
+the R-GCN reads them as that sub-task), its frames are set aside, the memory (*history*, *done*)
+stays as it was before it, and the policy decides again from the state it decided on last time: it
+chooses the same sub-task again, and retries. ``config.json``'s ``attempt_check`` keeps the check
+of before as an ablation: ``"timed"`` takes an attempt as not done when its frames span less than
+``attempt_share`` (0.9) of the sub-task's shortest duration in the training demonstrations
+(``model.json``'s ``durations_s``), which reads the robot's "my motion ended" as a failure detector;
+``"none"`` takes every attempt as done.
 
 On disk (``tlfd train tea --features [--policy maxent]``): ``config.json`` (``"type": "maxent"``,
 :class:`~learning.policies.maxent.configuration_maxent.MaxEntConfig`), ``model.json`` (the terminal
