@@ -7,10 +7,16 @@ one (camera position 1 cm, rotation 0.087 rad, fovy 5 degrees; light direction 0
 
 The sensor axes are written here with OpenCV (Gaussian noise, Gaussian blur, JPEG round trip):
 each frame's noise is drawn from the episode's noise seed and the frame's index, so a frame is the
-same whichever process renders it.
+same whichever process renders it. They run on every frame, so they are written for speed (the
+perturbation issue's rule: generation keeps 0.9 of its frame rate): the noise is drawn by inverse
+transform from 16-bit uniform draws through a table of the normal quantiles, already in whole
+8-bit levels (an integer image plus noise rounds as the image plus the rounded noise), and the
+channel swaps of the JPEG round trip are OpenCV's.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import cv2
 import mujoco
@@ -135,15 +141,22 @@ def surfaces(name: str, materials: tuple[str, ...], varies: str) -> Axis:
                 apply, _draw_shifts(len(materials)))
 
 
+@lru_cache(maxsize=16)
+def _noise_levels(sigma: float) -> np.ndarray:
+    """The normal distribution of standard deviation ``sigma`` at 65536 equally likely quantiles,
+    rounded to whole levels: a uniform 16-bit draw indexes one Gaussian sample (tails to 4.2 sigma)."""
+    from scipy.special import ndtri
+
+    return np.rint(sigma * ndtri((np.arange(65536) + 0.5) / 65536)).astype(np.int16)
+
+
 def image_noise() -> Axis:
     """Gaussian pixel noise, as a camera's read and shot noise (8-bit levels)."""
 
     def apply(image: np.ndarray, values: Values, index: int) -> np.ndarray:
-        noisy = np.random.default_rng([values["noise_seed"], index]).standard_normal(image.shape, dtype=np.float32)
-        noisy *= values["sigma"]
-        noisy += image
-        np.rint(noisy, out=noisy)
-        return np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
+        draws = np.random.default_rng([values["noise_seed"], index]).bytes(2 * image.size)
+        noise = np.take(_noise_levels(values["sigma"]), np.frombuffer(draws, dtype="<u2")).reshape(image.shape)
+        return cv2.add(image, noise, dtype=cv2.CV_8U)  # saturated to 0..255
 
     return Axis("image_noise", "vision", "frame", "Gaussian pixel noise of the camera",
                 {"sigma": Range(0.0, ((1.0, 3.0), (4.0, 8.0), (10.0, 16.0)), "8-bit levels")},
@@ -166,8 +179,9 @@ def compression() -> Axis:
     """JPEG compression, as a webcam's stream: each frame goes through an encode and decode."""
 
     def apply(image: np.ndarray, values: Values, index: int) -> np.ndarray:
-        ok, encoded = cv2.imencode(".jpg", image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(values["quality"])])
-        return np.ascontiguousarray(cv2.imdecode(encoded, cv2.IMREAD_COLOR)[..., ::-1])
+        ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
+                                   [cv2.IMWRITE_JPEG_QUALITY, int(values["quality"])])
+        return cv2.cvtColor(cv2.imdecode(encoded, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
     return Axis("compression", "vision", "frame", "JPEG compression of each frame",
                 {"quality": Range(100, ((70, 90), (35, 60), (10, 25)), "JPEG quality", integer=True)},

@@ -129,6 +129,54 @@ def test_the_occluder_crosses_between_the_camera_and_the_table_during_its_passes
     assert occluder_position(values, values["first_s"] - 0.5)[2] < 0, "out of view between passes"
 
 
+def test_object_size_scales_the_tea_things_in_the_compiled_model_and_keeps_their_mass():
+    from sim.tasks.tea.perturbations import object_scale
+    from sim.tasks.tea.scene import TEA_OBJECTS, build_tea_spec
+
+    perturbation = sample("tea", parse_spec("tea", "object_size=3"), np.random.SeedSequence(3))
+    scale = perturbation.values["object_size"]["scale"]
+    models = []
+    for drawn in (Perturbation(), perturbation):
+        spec = build_tea_spec(np.random.default_rng(3))
+        drawn.edit_spec(spec)
+        models.append(spec.compile())
+    plain, scaled = models
+    assert 0.88 <= scale <= 1.12 and abs(scale - 1) > 0.01
+    for name in TEA_OBJECTS:
+        body = plain.body(name).id
+        geoms = np.flatnonzero(plain.geom_bodyid == body)
+        factor = object_scale(name, scale)  # the teabag's is never above 1
+        assert np.allclose(scaled.geom_size[geoms], plain.geom_size[geoms] * factor)
+        assert np.allclose(scaled.geom_pos[geoms], plain.geom_pos[geoms] * factor)
+        assert scaled.body_mass[body] == pytest.approx(plain.body_mass[body]), f"{name} keeps its mass"
+
+
+def test_fidgeting_moves_a_hand_during_its_bouts_only_and_is_recorded_as_no_response():
+    from sim.tasks.greeting.dataset import GreetingStudy
+    from sim.tasks.greeting.scene import PARTICIPANT_LEFT_HAND_BODY, PARTICIPANT_RIGHT_HAND_BODY
+    from sim.tasks.greeting.session import GreetingConfig, GreetingWorld
+
+    study = GreetingStudy.design(1, 1, 0, 1)
+    perturbation = sample("greeting", parse_spec("greeting", "fidgeting=3"), np.random.SeedSequence(8))  # a bout at 1 s
+    worlds = [GreetingWorld(study.participants[0], study.plans[0], np.random.default_rng(1),
+                            GreetingConfig(render=False), np.random.default_rng(2), p)
+              for p in (Perturbation(), perturbation)]
+    bout = worlds[1].behaviour.fidget_bouts[0]
+    hand = {"left": PARTICIPANT_LEFT_HAND_BODY, "right": PARTICIPANT_RIGHT_HAND_BODY}[bout.arm]
+    apart = []  # (time, how far the fidgeting hand is from the same hand without the axis)
+    while worlds[0].t < bout.start_s + bout.duration_s + 0.8:
+        for world in worlds:
+            world.advance(0.1)
+        apart.append((worlds[0].t, np.linalg.norm(worlds[1].data.body(hand).xpos - worlds[0].data.body(hand).xpos)))
+    during = max(d for t, d in apart if bout.start_s <= t < bout.start_s + bout.duration_s)
+    before = max(d for t, d in apart if t < bout.start_s)
+    after = apart[-1][1]
+    assert during > 0.015 and before < 1e-6 and after < 0.005, (during, before, after)
+    events = worlds[1].behaviour.events(worlds[1].t)
+    assert ("fidgeting", bout.start_s, bout.start_s + bout.duration_s) in events
+    assert [e for e in events if e[0] != "fidgeting"] == worlds[0].behaviour.events(worlds[0].t), "nothing else changes"
+
+
 def _session(text, seed=2, render=False):
     from sim.tasks.greeting.dataset import GreetingStudy
     from sim.tasks.greeting.session import GreetingConfig, run_demonstration

@@ -1,5 +1,6 @@
 """The greeting's own pictures for ``docs/perturb`` (:mod:`sim.perturb_pictures`): the axes a still
-cannot show (the bystander passing, the participant's size, the sound's axes as spectrograms)."""
+cannot show (the bystander passing, the participant's size, a hand fidgeting, the sound's axes as
+spectrograms)."""
 
 from __future__ import annotations
 
@@ -24,9 +25,9 @@ def _world(text: str, seed: int, render: bool = False):
                          GreetingConfig(render=render), np.random.default_rng(seed), perturbation), perturbation
 
 
-def _head_camera(world, size: tuple[int, int]) -> np.ndarray:
+def _head_camera(world, size: tuple[int, int], camera: str = HEAD_CAMERA) -> np.ndarray:
     with SceneRenderer(world.model, *size, "full") as renderer:
-        return renderer.rgb(world.data, HEAD_CAMERA)
+        return renderer.rgb(world.data, camera)
 
 
 def bystander_picture(seed: int, size: tuple[int, int]) -> np.ndarray:
@@ -45,6 +46,19 @@ def body_picture(seed: int, size: tuple[int, int]) -> np.ndarray:
 
 def seat_picture(seed: int, size: tuple[int, int]) -> np.ndarray:
     return _head_camera(_world("seat=3", seed)[0], size)
+
+
+def fidgeting_picture(seed: int, size: tuple[int, int]) -> np.ndarray:
+    """The side camera's frame at the height of the level-3 fidgeting's first bout, beside the same
+    instant without the axis (docs/perturb; the head camera sees the hands at its lower edge)."""
+    worlds = [_world(text, seed)[0] for text in ("fidgeting=0", "fidgeting=3")]
+    bout = worlds[1].behaviour.fidget_bouts[0]
+    halves = []
+    for world in worlds:
+        world.advance(bout.start_s + 0.4 * bout.duration_s)  # the swing at its widest, the servos behind it
+        # The middle half of each frame, where the participant sits.
+        halves.append(_head_camera(world, size, "side")[:, size[0] // 4: size[0] // 4 + size[0] // 2])
+    return np.concatenate(halves, axis=1)
 
 
 def sound_picture(axis: str):
@@ -69,5 +83,5 @@ def sound_picture(axis: str):
     return picture
 
 
-PICTURES = {"bystander": bystander_picture, "body": body_picture, "seat": seat_picture,
+PICTURES = {"bystander": bystander_picture, "body": body_picture, "seat": seat_picture, "fidgeting": fidgeting_picture,
             **{axis: sound_picture(axis) for axis in ("audio_noise", "reverberation", "second_voice")}}

@@ -1,8 +1,8 @@
 """The greeting room's perturbation axes (:mod:`sim.perturb`): the shared ones on the room's own
 lights, cameras and surfaces, and the greeting's own: the participant's clothing, props and body
 size, a bystander walking behind them, the room's acoustics (background noise at a signal-to-noise
-ratio, reverberation, a second voice), and the participant's timing (response latency and
-duration).
+ratio, reverberation, a second voice), the participant's hands fidgeting, and the participant's
+timing (response latency and duration).
 
 The acoustic and timing axes are ``task`` axes: the session's own code reads their values where
 each sound and each response is made (:class:`sim.tasks.greeting.audio.RoomAcoustics`,
@@ -99,11 +99,17 @@ AXES = (
          {"utterances": Range(0, ((0, 1), (1, 3), (3, 6)), integer=True),
           "level_db": Range(0.0, ((-12.0, -8.0), (-8.0, -3.0), (-3.0, 0.0)), "dB to the participant")},
          seed_key="seed"),
-    Axis("idle_behaviour", "behaviour", "task", "the participant between responses: looking away more, fidgeting "
-         "more, and murmuring (sounds that are no response)",
+    Axis("idle_behaviour", "behaviour", "task", "the participant between responses: looking away more, more idle head "
+         "motion, and murmuring (sounds that are no response)",
          {"look_share": Range(1.0, ((0.85, 1.0), (0.6, 0.85), (0.3, 0.6)), "x of their gaze habit"),
           "fidget": Range(1.0, ((1.0, 1.5), (1.5, 2.5), (2.5, 4.0)), "x"),
           "murmurs": Range(0, ((0, 1), (1, 3), (3, 6)), integer=True)},
+         seed_key="seed"),
+    Axis("fidgeting", "behaviour", "task", "the participant's hands fidgeting at random times: small forearm and "
+         "wrist motions that are no gesture and no response (the truth records them as fidgeting)",
+         {"rate_per_min": Range(0.0, ((2.0, 4.0), (4.0, 8.0), (8.0, 15.0)), "bouts a minute"),
+          "duration_s": Range(0.0, ((0.8, 1.5), (1.0, 2.5), (1.5, 3.5)), "s"),
+          "amplitude_rad": Range(0.0, ((0.08, 0.15), (0.15, 0.25), (0.25, 0.4)), "rad")},
          seed_key="seed"),
     Axis("latency", "behaviour", "task", "the participant's response: later, and shorter or longer",
          {"shift_s": Range(0.0, ((0.0, 0.3), (0.3, 0.7), (0.7, 1.2)), "s later"),

@@ -136,6 +136,28 @@ def plan_sessions(sessions: int, compliant: int, max_prompts: int, rng: np.rando
     return [plans[i] for i in order]
 
 
+@dataclass(frozen=True)
+class FidgetBout:
+    """A few seconds of the participant's hand fidgeting (the fidgeting perturbation axis): the
+    forearm and wrist of one arm rock a little about their rest, no gesture and no response."""
+
+    start_s: float
+    duration_s: float
+    arm: str  # "left" or "right"
+    amplitude_rad: float
+    hz: float
+
+    def offsets(self, t: float) -> dict[str, float]:
+        """The arm's joint offsets (by joint name without the side) at ``t``; {} outside the bout."""
+        if not self.start_s <= t < self.start_s + self.duration_s:
+            return {}
+        elapsed = t - self.start_s
+        swing = self.amplitude_rad * np.sin(np.pi * elapsed / self.duration_s) ** 2  # rises and settles back
+        phase = 2 * np.pi * self.hz * elapsed
+        return {"elbow": swing * np.sin(phase), "wrist": 1.5 * swing * np.sin(phase + 1.0),
+                "shoulder_yaw": 0.5 * swing * np.sin(0.5 * phase)}
+
+
 @dataclass
 class BehaviourState:
     """What the participant is doing at an instant (what the animation and the audio show)."""
@@ -157,8 +179,10 @@ class ParticipantBehaviour:
     """
 
     def __init__(self, participant: Participant, plan: SessionPlan, rng: np.random.Generator,
-                 latency_shift_s: float = 0.0, duration_scale: float = 1.0):
+                 latency_shift_s: float = 0.0, duration_scale: float = 1.0,
+                 fidget_bouts: tuple[FidgetBout, ...] = ()):
         self.participant, self.plan, self.rng = participant, plan, rng
+        self.fidget_bouts = fidget_bouts  # the fidgeting axis's hand motions (none without it)
         # The latency perturbation axis: a response later than this participant's habit, and
         # shorter or longer (0 and 1: as the participant is).
         self.latency_shift_s, self.duration_scale = latency_shift_s, duration_scale
@@ -239,7 +263,20 @@ class ParticipantBehaviour:
                     events.append(("gaze", *piece))
         if not plan.compliant and plan.non_compliant_style == "fidget":
             events.append(("fidgeting", 0.0, t))
+        events.extend(("fidgeting", bout.start_s, min(bout.start_s + bout.duration_s, t))
+                      for bout in self.fidget_bouts if bout.start_s < t)
         return sorted(events, key=lambda e: (e[1], e[0]))
+
+    def hand_offsets(self, t: float) -> dict[str, float]:
+        """The fidgeting bouts' joint offsets at ``t``, by joint (``left_elbow``, ...): none on an
+        arm that is waving, so that a fidget never changes a gesture."""
+        offsets: dict[str, float] = {}
+        waving = self.participant.wave_arm if self.responding(t) and "gesture" in self.plan.modalities else None
+        for bout in self.fidget_bouts:
+            if bout.arm != waving:
+                for joint, offset in bout.offsets(t).items():
+                    offsets[f"{bout.arm}_{joint}"] = offsets.get(f"{bout.arm}_{joint}", 0.0) + offset
+        return offsets
 
     def _glance_index(self, t: float) -> int:
         return int(np.searchsorted(self._glances, t))

@@ -25,8 +25,8 @@ from sim.rendering import SceneRenderer
 from sim.states import StateRecorder
 from sim.tasks.greeting import scene as scene_defs
 from sim.tasks.greeting.protocol import (
-    ACTORS, Operator, Participant, ParticipantBehaviour, SessionPlan, action_duration, is_valid_response,
-    utterance,
+    ACTORS, FidgetBout, Operator, Participant, ParticipantBehaviour, SessionPlan, action_duration,
+    is_valid_response, utterance,
 )
 from sim.tasks.greeting.audio import (ROBOT_VOICE, RoomAcoustics, SoundTrack, Voice, greeting_words, synthesize,
                                       utterance_duration)
@@ -124,6 +124,22 @@ def _add_murmurs(audio: SoundTrack, perturbation: Perturbation, participant: Par
         audio.add(murmur * float(10 ** (rng.uniform(-10.0, -4.0) / 20)), float(rng.uniform(0.0, duration_s)))
 
 
+def fidget_bouts(perturbation: Perturbation, duration_s: float) -> tuple[FidgetBout, ...]:
+    """The participant's hand fidgeting over a session of at most ``duration_s`` (the fidgeting
+    axis): bouts at random times (exponential gaps at the axis's rate), each of one arm."""
+    values = perturbation.values.get("fidgeting")
+    if not values or values["rate_per_min"] <= 0:
+        return ()
+    rng = np.random.default_rng([values["seed"], 5])
+    bouts, t = [], float(rng.exponential(60.0 / values["rate_per_min"]))
+    while t < duration_s:
+        bout = FidgetBout(t, values["duration_s"] * float(rng.uniform(0.7, 1.3)), str(rng.choice(["left", "right"])),
+                          values["amplitude_rad"] * float(rng.uniform(0.7, 1.0)), float(rng.uniform(0.8, 2.0)))
+        bouts.append(bout)
+        t = bout.start_s + bout.duration_s + float(rng.exponential(60.0 / values["rate_per_min"]))
+    return tuple(bouts)
+
+
 class GreetingWorld:
     """The simulated room: NAO, one participant in one session, and the microphone."""
 
@@ -153,7 +169,8 @@ class GreetingWorld:
         mujoco.mj_forward(self.model, self.data)
         self.t = 0.0
         self.behaviour = ParticipantBehaviour(participant, plan, rng, perturbation.value("latency", "shift_s", 0.0),
-                                              perturbation.value("latency", "duration", 1.0))
+                                              perturbation.value("latency", "duration", 1.0),
+                                              fidget_bouts(perturbation, config.max_duration_s))
         self.audio = SoundTrack(config.max_duration_s + 5.0, config.noise_level * float(rng.uniform(0.5, 2.0)), rng,
                                 _acoustics(perturbation, participant))
         _add_second_voice(self.audio, perturbation, participant, config.max_duration_s)
@@ -212,6 +229,9 @@ class GreetingWorld:
         # Looking at the robot the offset is small idle motion; looking away it turns the head.
         targets[prefix + "neck_yaw"] = self._gaze_yaw + state.head_yaw_offset
         targets[prefix + "neck_pitch"] = self._gaze_pitch + (0.0 if state.looking_at_robot else 0.12)
+        if self.behaviour.fidget_bouts:
+            for joint, offset in self.behaviour.hand_offsets(self.t).items():
+                targets[prefix + joint] += offset
         if state.waving:
             side = p.wave_arm
             swing = p.wave_amplitude * np.sin(2 * np.pi * p.wave_hz * (self.t - self.behaviour.response_start))

@@ -17,6 +17,12 @@ Every effect follows a physical condition of the simulation, never what a script
 
 :meth:`TeaEffects.task_state` latches: a sub-task, once done, stays done (the timeline gives the
 first time its effect held).
+
+With the object-size perturbation the tea things are ``scale`` times their size (one scale for
+all, the teabag's never above 1: :mod:`sim.tasks.tea.perturbations`): the points above sit ``scale`` times as
+far out in their bodies, and what is read in the cup's or the bowl's frame is divided by ``scale``
+before it meets the thresholds, so the effects, their thresholds and the state (liquid heights in the nominal
+cup's metres) are those of the nominal things.
 """
 
 from __future__ import annotations
@@ -99,8 +105,10 @@ class TeaState:
 class TeaEffects:
     """Reads the effects from a tea scene's ``data`` and shows them through its ``model``."""
 
-    def __init__(self, model: mujoco.MjModel, parameters: EffectParameters = EffectParameters()):
-        self.parameters = parameters
+    def __init__(self, model: mujoco.MjModel, parameters: EffectParameters = EffectParameters(), scale: float = 1.0):
+        self.parameters, self.scale = parameters, scale
+        self._lips = {"pitcher": PITCHER_LIP * scale, "milk_jug": MILK_JUG_LIP * scale}
+        self._spoon_head = SPOON_HEAD * scale
         self._knob = model.jnt_qposadr[model.joint(OVEN_KNOB_JOINT).id]
         self._body = {name: model.body(name).id for name in ("cup", "pitcher", "milk_jug", "spoon", "sugar_bowl", "teabag")}
         self.state = TeaState()
@@ -129,8 +137,8 @@ class TeaEffects:
         cup_position, cup_rotation = self._pose(data, "cup")
         s.pouring = None
         stream = None
-        for vessel, lip, rate in (("pitcher", PITCHER_LIP, p.water_rate), ("milk_jug", MILK_JUG_LIP, p.milk_rate)):
-            lip_in_cup = self._lip_over_cup(data, vessel, lip, cup_position, cup_rotation)
+        for vessel, rate in (("pitcher", p.water_rate), ("milk_jug", p.milk_rate)):
+            lip_in_cup = self._lip_over_cup(data, vessel, self._lips[vessel], cup_position, cup_rotation)
             content = s.pitcher_water if vessel == "pitcher" else s.jug_milk
             if lip_in_cup is None or content <= 0.0:
                 continue
@@ -143,17 +151,17 @@ class TeaEffects:
                 s.milk_height += amount
             s.pouring, stream = vessel, lip_in_cup
 
-        teabag = cup_rotation.T @ (data.xpos[self._body["teabag"]] - cup_position)
+        teabag = cup_rotation.T @ (data.xpos[self._body["teabag"]] - cup_position) / self.scale
         s.teabag_in_cup = bool(np.hypot(teabag[0], teabag[1]) < CUP_INNER_RADIUS and 0.0 < teabag[2] < CUP_RIM_HEIGHT)
         if s.teabag_in_cup and s.water_height > 0.01:
             s.steep = min(1.0, s.steep + p.steep_rate * dt)
 
-        head = data.xpos[self._body["spoon"]] + data.xmat[self._body["spoon"]].reshape(3, 3) @ SPOON_HEAD
+        head = data.xpos[self._body["spoon"]] + data.xmat[self._body["spoon"]].reshape(3, 3) @ self._spoon_head
         bowl_position, bowl_rotation = self._pose(data, "sugar_bowl")
-        in_bowl = bowl_rotation.T @ (head - bowl_position)
+        in_bowl = bowl_rotation.T @ (head - bowl_position) / self.scale
         if np.hypot(in_bowl[0], in_bowl[1]) < SUGAR_BOWL_INNER_RADIUS - 0.01 and in_bowl[2] < p.sugar_depth:
             s.spoon_loaded = True
-        in_cup = cup_rotation.T @ (head - cup_position)
+        in_cup = cup_rotation.T @ (head - cup_position) / self.scale
         radius = float(np.hypot(in_cup[0], in_cup[1]))
         spoon_face_tilted = data.xmat[self._body["spoon"]][8] < np.cos(p.spoon_tip)  # tilt > spoon_tip
         if (s.spoon_loaded and radius < CUP_INNER_RADIUS - 0.01 and spoon_face_tilted
@@ -231,12 +239,12 @@ class TeaEffects:
 
     def _lip_over_cup(self, data: mujoco.MjData, vessel: str, lip: np.ndarray, cup_position: np.ndarray,
                       cup_rotation: np.ndarray) -> np.ndarray | None:
-        """The vessel's lip in the cup's frame when it pours into the cup, else None."""
+        """The vessel's lip in the nominal cup's frame when it pours into the cup, else None."""
         position, rotation = self._pose(data, vessel)
         upright = rotation[2, 2] > np.cos(self.parameters.pour_tilt)  # tilted less than pour_tilt
         if upright or rotation[2, 0] >= 0.0:  # spout (local x) must point down
             return None
-        lip_in_cup = cup_rotation.T @ (position + rotation @ lip - cup_position)
+        lip_in_cup = cup_rotation.T @ (position + rotation @ lip - cup_position) / self.scale
         over_opening = np.hypot(lip_in_cup[0], lip_in_cup[1]) < CUP_INNER_RADIUS - 0.01
         if over_opening and CUP_RIM_HEIGHT - 0.01 < lip_in_cup[2] < CUP_RIM_HEIGHT + 0.15:
             return lip_in_cup
@@ -250,12 +258,12 @@ class TeaEffects:
             return
         self._shown = shown
         set_oven_indicator(model, s.oven_on)
-        set_cup_liquid_level(model, s.liquid_height)
+        set_cup_liquid_level(model, s.liquid_height, self.scale)
         colour = WATER_RGBA + s.steep * (TEA_RGBA - WATER_RGBA)
         milk_share = min(1.0, 2.5 * s.milk_height / s.liquid_height) if s.liquid_height > 0 else 0.0
         set_cup_liquid_rgba(model, colour + 0.8 * milk_share * (MILK_RGBA - colour))
         set_sugar_visible(model, SPOON_SUGAR_GEOM, s.spoon_loaded)
         set_sugar_visible(model, CUP_SUGAR_GEOM, s.sugar_spoonfuls > 0)
-        set_cup_sugar_height(model, s.liquid_height)
+        set_cup_sugar_height(model, s.liquid_height, self.scale)
         rgba = MILK_RGBA if s.pouring == "milk_jug" else WATER_RGBA
-        set_pour_stream(model, stream, CUP_INNER_BOTTOM + s.liquid_height, rgba)
+        set_pour_stream(model, stream, CUP_INNER_BOTTOM + s.liquid_height, rgba, self.scale)

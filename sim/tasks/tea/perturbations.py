@@ -1,6 +1,6 @@
 """The tea scene's perturbation axes (:mod:`sim.perturb`): the shared ones on tea's own lights,
-cameras and surfaces, and tea's own: object colours, distractor props, an occluding arm, the
-objects' friction and mass, and the demonstrator's timing.
+cameras and surfaces, and tea's own: object colours and size, distractor props, an occluding arm,
+the objects' friction and mass, and the demonstrator's timing.
 
 Distractors and the occluder are visual only (no contacts): they change what the camera sees and
 never block or push what a skill handles, so the task stays doable at every level (the rule of the
@@ -77,6 +77,24 @@ def occluder_position(values: Values, t: float) -> list[float]:
     return [0.72, -0.9 + 1.8 * (elapsed / values["duration_s"]), values["height_m"]]
 
 
+def object_scale(name: str, scale: float) -> float:
+    """How many times its size the tea thing ``name`` is at the object-size axis's ``scale``: the
+    axis's scale, but the teabag never grows (a bigger one went unstable lying in the bigger cup,
+    in 1 of 4 oracle rollouts at all=3, seed 7601; a smaller one still fits the smaller cup)."""
+    return min(scale, 1.0) if name == "teabag" else scale
+
+
+def _scale_objects(spec: mujoco.MjSpec, values: Values) -> None:
+    """Every tea thing :func:`object_scale` times its size about its base (it still stands on the
+    table), its mass kept (the density divided by the volume's growth: weight is the dynamics axis's)."""
+    for name in TEA_OBJECTS:
+        scale = object_scale(name, values["scale"])
+        for geom in spec.body(name).geoms:
+            geom.pos = np.asarray(geom.pos) * scale
+            geom.size = np.asarray(geom.size) * scale
+            geom.density = geom.density / scale**3
+
+
 def _scale_dynamics(model: mujoco.MjModel, values: Values) -> None:
     for name in TEA_OBJECTS:
         body = model.body(name).id
@@ -92,6 +110,13 @@ AXES = (
     surfaces("surfaces", ("floor", "table_top", "table_leg"), "the table's and the floor's colours and textures"),
     *sensor_axes(),
     surfaces("object_colour", OBJECT_MATERIALS, "the tea things' colours and textures"),
+    # One scale for all the tea things: the keyframes are taught in the objects' frames, and a
+    # pour or a stir relates two of them (the pitcher's lip over the cup's opening), so only a
+    # common scale keeps every taught relation (the world scales the keyframes with it).
+    Axis("object_size", "vision", "spec", "the tea things' size (one scale for the pitcher, cup, sugar bowl, "
+         "spoon, milk jug and teabag, which never grows; their mass kept)",
+         {"scale": Range(1.0, ((0.96, 1.04), (0.92, 1.08), (0.88, 1.12)), "x")},
+         _scale_objects),
     Axis("distractors", "vision", "spec", "props on the table (visual only) in colours near the tea things'",
          {"count": Range(0, ((1, 2), (2, 4), (4, 7)), integer=True),
           "colour_distance": Range(0.0, ((0.3, 0.4), (0.15, 0.3), (0.0, 0.12)), "rgb")},

@@ -266,18 +266,20 @@ def set_oven_indicator(model: mujoco.MjModel, on: bool) -> None:
     model.geom_matid[model.geom(OVEN_PLATE_RING_GEOM).id] = model.material(material).id
 
 
-def set_cup_liquid_level(model: mujoco.MjModel, height: float) -> None:
+def set_cup_liquid_level(model: mujoco.MjModel, height: float, scale: float = 1.0) -> None:
     """Show ``height`` metres of liquid in the cup (0 is empty; clipped to what the cup holds).
 
-    The liquid is drawn where the next ``mj_forward`` or ``mj_step`` puts it.
+    ``height`` is in the nominal cup's metres; a cup ``scale`` times its size (the object-size
+    perturbation) shows it ``scale`` times as high. The liquid is drawn where the next
+    ``mj_forward`` or ``mj_step`` puts it.
     """
     height = float(np.clip(height, 0.0, CUP_MAX_LIQUID_HEIGHT))
     geom_id = model.geom(CUP_LIQUID_GEOM).id
     # A cylinder cannot have zero height: an empty cup keeps a thin disc sunk into its bottom.
     half_height = max(height / 2, _LIQUID_MIN_HALF_HEIGHT)
     top = CUP_INNER_BOTTOM + height if height > 0 else CUP_INNER_BOTTOM - _LIQUID_MIN_HALF_HEIGHT
-    model.geom_size[geom_id, 1] = half_height
-    model.geom_pos[geom_id, 2] = top - half_height
+    model.geom_size[geom_id, 1] = half_height * scale
+    model.geom_pos[geom_id, 2] = (top - half_height) * scale
 
 
 def set_cup_liquid_rgba(model: mujoco.MjModel, rgba: np.ndarray) -> None:
@@ -290,19 +292,20 @@ def set_sugar_visible(model: mujoco.MjModel, geom: str, visible: bool) -> None:
     model.geom_rgba[model.geom(geom).id, 3] = 1.0 if visible else 0.0
 
 
-def set_cup_sugar_height(model: mujoco.MjModel, height: float) -> None:
-    """Float the cup's sugar on the liquid surface ``height`` metres above the inner bottom."""
-    model.geom_pos[model.geom(CUP_SUGAR_GEOM).id, 2] = CUP_INNER_BOTTOM + max(height, 0.0005)
+def set_cup_sugar_height(model: mujoco.MjModel, height: float, scale: float = 1.0) -> None:
+    """Float the cup's sugar on the liquid surface ``height`` (nominal) metres above the inner bottom."""
+    model.geom_pos[model.geom(CUP_SUGAR_GEOM).id, 2] = (CUP_INNER_BOTTOM + max(height, 0.0005)) * scale
 
 
 def set_pour_stream(model: mujoco.MjModel, start: np.ndarray | None, end_height: float,
-                    rgba: np.ndarray | None = None) -> None:
-    """Draw a falling stream from ``start`` (in the cup's frame) down to ``end_height``; None hides it."""
+                    rgba: np.ndarray | None = None, scale: float = 1.0) -> None:
+    """Draw a falling stream from ``start`` (in the nominal cup's frame) down to ``end_height``;
+    None hides it (a cup ``scale`` times its size: the stream too)."""
     geom = model.geom(POUR_STREAM_GEOM).id
     if start is None or start[2] <= end_height:
         model.geom_rgba[geom, 3] = 0.0
         return
     half_length = (start[2] - end_height) / 2
-    model.geom_pos[geom] = [start[0], start[1], end_height + half_length]
-    model.geom_size[geom, 1] = half_length
+    model.geom_pos[geom] = [start[0] * scale, start[1] * scale, (end_height + half_length) * scale]
+    model.geom_size[geom, 1] = half_length * scale
     model.geom_rgba[geom] = rgba

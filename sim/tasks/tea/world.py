@@ -56,7 +56,7 @@ from sim.tasks.joint_motion import minimum_jerk
 from sim.tasks.tea.keyframes import HOME_FRAME, KeyframeTrajectory, keyframe_start_times, load_skill
 from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.tasks.tea.effects import TeaEffects
-from sim.tasks.tea.perturbations import OCCLUDER_BODY, occluder_position
+from sim.tasks.tea.perturbations import OCCLUDER_BODY, object_scale, occluder_position
 from sim.tasks.tea.scene import (
     ARMS,
     GRIPPER_CLOSED,
@@ -240,7 +240,10 @@ class TeaWorld:
         self._tick = 0
         self._interval = _Interval.hold(0, self._commands(), np.array([self._targets[arm].translation() for arm in ARMS]))
         self._pads = {arm: finger_pad_geoms(self.model, arm) for arm in ARMS}
-        self.effects = TeaEffects(self.model)
+        # The object-size axis: every tea thing ``scale`` times its size, the keyframes taught in
+        # their frames ``scale`` times as far out, the effects read in the nominal things' units.
+        self._object_scale = float(perturbation.value("object_size", "scale", 1.0))
+        self.effects = TeaEffects(self.model, scale=self._object_scale)
         self.effects.reset(self.model, self.data)
         self._effects_time = self.t
         self._tool_trace = np.empty((self.TICKS_PER_SOLVE, len(ARMS), 3))  # tool positions after each tick
@@ -477,8 +480,9 @@ class TeaWorld:
         closed = {arm: self._gripper[arm] < GRIPPER_OPEN / 2 for arm in ARMS}
         segments: dict[str, list[_Segment]] = {arm: [] for arm in ARMS}
         for i, (start, k) in enumerate(zip(keyframe_start_times(trajectory, speed), trajectory.keyframes)):
+            position = k.position * object_scale(k.frame, self._object_scale) if k.frame in TEA_OBJECTS else k.position
             target = frames[(k.frame, k.arm)] @ mink.SE3.from_rotation_and_translation(
-                mink.SO3(k.quaternion), k.position)
+                mink.SO3(k.quaternion), position)
             gripper_from = GRIPPER_CLOSED if closed[k.arm] else GRIPPER_OPEN
             gripper_to = GRIPPER_CLOSED if k.gripper_closed else GRIPPER_OPEN
             segments[k.arm].append(_Segment(
