@@ -134,11 +134,14 @@ class RoomAcoustics:
         return response.astype(np.float32)
 
     def noise(self, n: int) -> np.ndarray:
-        """Background noise (babble-like low-frequency rumble with hiss) at the asked SNR."""
-        white = np.random.default_rng([self.seed, 2]).normal(0, 1, n)
-        shaped = lfilter([0.05], [1.0, -0.9], white) * 3.0 + 0.3 * white
+        """Background noise (babble-like low-frequency rumble with hiss) at the asked SNR, drawn and
+        filtered in float32, as the track holds it (a session's 50 s cost half the time in float64)."""
+        white = np.random.default_rng([self.seed, 2]).standard_normal(n, dtype=np.float32)
+        shaped = lfilter(np.float32([0.15]), np.float32([1.0, -0.9]), white)
+        shaped += np.float32(0.3) * white
         rms = self.speech_rms / 10 ** (self.snr_db / 20)
-        return (shaped * rms / (np.sqrt(np.mean(shaped ** 2)) + 1e-12)).astype(np.float32)
+        shaped *= np.float32(rms / (np.sqrt(np.mean(shaped.astype(np.float64) ** 2)) + 1e-12))
+        return shaped
 
 
 class SoundTrack:
