@@ -5,7 +5,8 @@ Each cell is an ordinary rollout (:func:`execution.rollout.rollout`) into ``OUT/
 with the cell's ``--perturb`` and the same seed, so every cell meets the same participants or
 placements; a rerun resumes cell by cell and episode by episode. The table is computed from the
 cells' ``eval_info.json`` files alone (:func:`stress_table`): each cell's successes of its
-episodes, ``pc_success`` and its Wilson 95% interval (scipy's ``binomtest``). A cell is
+episodes, ``pc_success`` and its Wilson 95% interval (scipy's ``binomtest``), and where a learned
+observer read windows (the greeting), the share of them it read right. A cell is
 ``none`` (no perturbation), ``AXIS=LEVEL`` or ``all=LEVEL``.
 
     OUT/cells/<cell>/eval_info.json   the cell's rollouts
@@ -58,8 +59,12 @@ def stress_table(out: str | Path) -> dict[str, Any]:
         low, high = wilson(successes, trials)
         name = info_path.parent.name
         axis, _, level = name.partition("=")
-        cells.append({"cell": name, "axis": axis, "level": int(level) if level else 0, "successes": successes,
-                      "episodes": trials, "pc_success": 100.0 * successes / trials, "wilson_95": [low, high]})
+        cell = {"cell": name, "axis": axis, "level": int(level) if level else 0, "successes": successes,
+                "episodes": trials, "pc_success": 100.0 * successes / trials, "wilson_95": [low, high]}
+        windows = info.get("aggregated", {}).get("windows")
+        if windows and info.get("observer") == "learned":  # the learned perception's reading of its windows
+            cell.update(windows=windows, window_accuracy=1.0 - info["aggregated"]["windows_misread"] / windows)
+        cells.append(cell)
     return {"cells": sorted(cells, key=lambda c: (c["axis"] != "none", c["axis"] == "all", c["axis"], c["level"]))}
 
 

@@ -9,7 +9,7 @@ from execution.commands.arguments import add_executor_arguments, executor_from, 
 
 
 def register(subparsers) -> None:
-    from execution.reproduce.pipeline import SECTIONS
+    from execution.reproduce.pipeline import DEFAULT_SECTIONS, SECTIONS
 
     parser = subparsers.add_parser(
         "reproduce", help="regenerate the papers' tables and figures from fresh seeds, beside the published numbers",
@@ -20,7 +20,8 @@ def register(subparsers) -> None:
                         help="the output folder; a rerun into it runs only the stages whose inputs changed")
     parser.add_argument("--quick", action="store_true", help="smaller counts (the report states them)")
     parser.add_argument("--only", nargs="+", metavar="NAME", default=None,
-                        help=f"run only these sections and their upstream stages ({', '.join(SECTIONS)})")
+                        help=f"run only these sections and their upstream stages ({', '.join(SECTIONS)}; "
+                             f"default: {' '.join(DEFAULT_SECTIONS)}: stress runs only when named)")
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="the seed every dataset's and rollout's own seed is derived from (default 0)")
     add_executor_arguments(parser, "the results are", jobs="the stages' episodes, folds and sweep cells")

@@ -16,7 +16,9 @@ function) and returns what that command wrote, read back from its JSON files. Se
   against one demonstrator's choice is capped below 100%): the same experiments, and closed loops
   with learned perception with and without frame drops;
 - ``speed``: generation rate, ITBN decision latency and closed-loop real-time factors, each beside
-  its raw limit measured in the same stage.
+  its raw limit measured in the same stage;
+- ``stress``: every method's closed loop at each perturbation axis x level and at ``all=1..3``,
+  trained on level-0 and on ``all=1`` demonstrations (:mod:`execution.reproduce.stress_section`).
 """
 
 from __future__ import annotations
@@ -31,10 +33,15 @@ from typing import Any
 import numpy as np
 
 from execution.reproduce.stages import Stage, StageContext
+from execution.reproduce.stress_section import (build_stress_stages, check_stress_configs, config_classes,
+                                                full_configs, quick_changes)
 from formats.errors import UserError
 from formats.jsonfile import read_json_object
 
-SECTIONS = ("greeting", "drqn", "tea", "speed")
+SECTIONS = ("greeting", "drqn", "tea", "speed", "stress")
+# What ``tlfd reproduce`` without ``--only`` runs: the stress section (hours at its full counts on 2
+# cores: each cell is a closed loop) runs when named, ``--only stress``.
+DEFAULT_SECTIONS = ("greeting", "drqn", "tea", "speed")
 
 # The full run: the seed tables' sizes (the README's commands).
 FULL: dict[str, dict[str, Any]] = {
@@ -67,6 +74,7 @@ FULL: dict[str, dict[str, Any]] = {
     "speed_loop": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},
     "speed_perception": {"windows": 30, "episodes": 4, "raw_seconds": 3.0},
     "speed_tea_decisions": {"episodes": 1, "raw_seconds": 3.0},
+    **full_configs(),
 }
 
 # --quick: smaller counts (the README's sizes cut so that the whole run aims at 30 minutes on 2 cores).
@@ -97,6 +105,7 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "speed_loop": {"greeting_episodes": 1, "tea_episodes": 0, "raw_seconds": 2.0},  # tea: in speed_tea_decisions
     "speed_perception": {"windows": 10, "episodes": 1, "raw_seconds": 2.0},
     "speed_tea_decisions": {"episodes": 1, "raw_seconds": 2.0},
+    **quick_changes(),
 }
 
 
@@ -109,18 +118,21 @@ def _config_classes() -> dict[tuple[str, str], Any]:
     from learning.policies.itbn.configuration_itbn import ItbnConfig
     from learning.policies.maxent.configuration_maxent import FeaturePolicyConfig
 
-    return {("greeting_model", "itbn"): ItbnConfig, ("greeting_model", "srl"): SrlConfig,
+    classes = {("greeting_model", "itbn"): ItbnConfig, ("greeting_model", "srl"): SrlConfig,
             ("greeting_itbn", "itbn"): ItbnConfig, ("tea_itbn", "itbn"): ItbnConfig,
             ("drqn_model", "drqn"): DrqnConfig, ("tea_model", "features"): ItrConfig,
             ("tea_model", "maxent"): FeaturePolicyConfig, ("tea_canonical_model", "features"): ItrConfig,
             ("tea_canonical_model", "maxent"): FeaturePolicyConfig, ("tea_gti", "features"): ItrConfig,
             ("tea_gti", "gti"): GtiConfig}
+    # The stress section's trainings on perturbed data: the same classes as their level-0 stages'.
+    return {**classes, **{key: classes[(level0, key[1])] for key, level0 in config_classes().items()}}
 
 
 def check_nested_configs(configs: dict[str, dict[str, Any]]) -> None:
     """Build every nested configuration once, so that a bad field is refused before any stage runs."""
     for (stage, name), cls in _config_classes().items():
         _config(cls, configs[stage][name], f"{stage}.{name}")
+    check_stress_configs(configs)
 
 
 def derived_seed(seed: int, purpose: str) -> int:
@@ -258,8 +270,11 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                             f"python benchmarks/perception_rate.py --model stages/greeting_model/model --episodes "
                             f"{perception['episodes']} {size.format(**g)}", ("greeting_model",),
                             estimate_s=20 + 30 * perception["episodes"]))
-    if loop["tea_episodes"] or decisions["episodes"]:
-        stages.append(Stage("tea_itbn", "speed", _itbn, {**c["tea_itbn"], "task": "tea"}, 0,
+    speed_needs_tea_itbn = bool(loop["tea_episodes"] or decisions["episodes"])
+    if speed_needs_tea_itbn or c["stress_tea_oracle_level0"]["episodes"]:
+        # The speed section's stage, or, where only the stress section's tea oracle needs it, the stress section's.
+        stages.append(Stage("tea_itbn", "speed" if speed_needs_tea_itbn else "stress", _itbn,
+                            {**c["tea_itbn"], "task": "tea"}, 0,
                             "tlfd train tea --data stages/tea_data/data --out stages/tea_itbn/model",
                             ("tea_data",), estimate_s=10))
     stages.append(Stage("speed_loop", "speed", _speed_loop,
@@ -276,6 +291,11 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                             "python benchmarks/tea_decision_rate.py --model stages/tea_model/model --oracle-model "
                             f"stages/tea_itbn/model --episodes {decisions['episodes']}", ("tea_model", "tea_itbn"),
                             estimate_s=300 * decisions["episodes"]))
+    run = {"greeting_data": _greeting_data, "drqn_data": _drqn_data, "tea_data": _tea_data,
+           "greeting_model": _greeting_model, "greeting_reactive": _greeting_reactive, "drqn_model": _drqn_model,
+           "tea_model": _tea_model}
+    seeds = {task: derived_seed(seed, f"stress_{task}_data") for task in ("greeting", "drqn", "tea")}
+    stages += build_stress_stages(c, seed, run, rollout_seed, tea_rollout_seed, seeds)
     return stages
 
 
@@ -307,8 +327,16 @@ def _greeting_data(context: StageContext) -> dict[str, Any]:
 
     c = context.config
     metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
-                              seed=context.seed, executor=context.executor, width=c["width"], height=c["height"])
+                              seed=context.seed, executor=context.executor, width=c["width"], height=c["height"],
+                              perturb=_perturb("greeting", c))
     return _dataset_summary(metas, "participant")
+
+
+def _perturb(task: str, config: dict[str, Any]) -> Any:
+    """A data stage's ``--perturb`` (the stress section's perturbed datasets; none elsewhere)."""
+    from sim.perturb import parse_spec
+
+    return parse_spec(task, config.get("perturb"))
 
 
 def _drqn_data(context: StageContext) -> dict[str, Any]:
@@ -317,7 +345,7 @@ def _drqn_data(context: StageContext) -> dict[str, Any]:
     c = context.config
     metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
                               seed=context.seed, executor=context.executor, width=c["width"], height=c["height"],
-                              max_prompts=2, depth=True)
+                              max_prompts=2, depth=True, perturb=_perturb("greeting", c))
     return _dataset_summary(metas, "participant")
 
 
@@ -327,7 +355,7 @@ def _tea_data(context: StageContext) -> dict[str, Any]:
     c = context.config
     metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, executor=context.executor,
                          width=c["width"], height=c["height"], order=c["order"], demonstrators=c["demonstrators"],
-                         subtasks=c["subtasks"])
+                         subtasks=c["subtasks"], perturb=_perturb("tea", c))
     return _dataset_summary(metas, "demonstrator")
 
 
@@ -341,9 +369,9 @@ def _greeting_model(context: StageContext) -> dict[str, Any]:
     from learning.train import train_model
 
     c = context.config
-    model = train_model("greeting", _data(context, "greeting_data"), context.folder / "model",
-                        _config(ItbnConfig, c["itbn"], "greeting_model.itbn"), report=context.report,
-                        perception="srl", perception_config=_config(SrlConfig, c["srl"], "greeting_model.srl"))
+    model = train_model("greeting", _data(context, c.get("data", "greeting_data")), context.folder / "model",
+                        _config(ItbnConfig, c["itbn"], f"{context.name}.itbn"), report=context.report,
+                        perception="srl", perception_config=_config(SrlConfig, c["srl"], f"{context.name}.srl"))
     perception = read_json_object(model / "perception" / "perception.json", UserError)
     return {"fusion": perception["fusion"], "validation": perception["metrics"], "training": _training(model)}
 
@@ -351,8 +379,8 @@ def _greeting_model(context: StageContext) -> dict[str, Any]:
 def _greeting_reactive(context: StageContext) -> dict[str, Any]:
     from learning.train import train_model
 
-    model = train_model("greeting", _data(context, "greeting_data"), context.folder / "model", report=context.report,
-                        policy="reactive")
+    model = train_model("greeting", _data(context, context.config.get("data", "greeting_data")),
+                        context.folder / "model", report=context.report, policy="reactive")
     return {"training": _training(model)}
 
 
@@ -394,8 +422,8 @@ def _drqn_model(context: StageContext) -> dict[str, Any]:
     from learning.policies.drqn.configuration_drqn import DrqnConfig
     from learning.train import train_model
 
-    model = train_model("greeting", _data(context, "drqn_data"), context.folder / "model",
-                        _config(DrqnConfig, context.config["drqn"], "drqn_model.drqn"), report=context.report,
+    model = train_model("greeting", _data(context, context.config.get("data", "drqn_data")), context.folder / "model",
+                        _config(DrqnConfig, context.config["drqn"], f"{context.name}.drqn"), report=context.report,
                         policy="drqn")
     return {"training": _training(model)}
 

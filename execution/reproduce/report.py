@@ -20,11 +20,13 @@ from typing import Any
 from execution.reproduce.published import DRQN, MSS, PUBLISHED, TRLFD, response_id
 from execution.reproduce.code import CodeSnapshot, snapshot
 from execution.reproduce.stages import Stage, StageRecord, with_upstream
+from execution.reproduce.stress_section import stress_figures, stress_plots, stress_tables
 from formats.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
 
 RESULTS_FORMAT = "tlfd-reproduce-results"
 RESULTS_VERSION = 1
-SECTION_PAPERS = {"greeting": TRLFD, "drqn": DRQN, "tea": MSS, "speed": "Speed (this stack)"}
+SECTION_PAPERS = {"greeting": TRLFD, "drqn": DRQN, "tea": MSS, "speed": "Speed (this stack)",
+                  "stress": "Stress (perturbations)"}
 # Figures the papers report that no stage of tlfd reproduce measures yet, though a command exists.
 NOT_WIRED = (
     ("greeting", "stress: --observer noisy with TR-LfD's audio confusion matrix (tlfd rollout greeting --confusion)"),
@@ -77,7 +79,13 @@ def pct(value: float) -> str:
 
 
 def _fraction(correct: int, total: int) -> str:
-    return f"{100 * correct / total:.1f}% ({correct}/{total})" if total else "no cases"
+    """A proportion with its count and its Wilson 95% interval."""
+    from execution.stress import wilson
+
+    if not total:
+        return "no cases"
+    low, high = wilson(correct, total)
+    return f"{100 * correct / total:.1f}% ({correct}/{total}; Wilson 95% {low:.1f}-{high:.1f}%)"
 
 
 def greeting_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
@@ -317,7 +325,8 @@ def speed_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
 
 
 FIGURES_BY_SECTION: dict[str, Callable[[dict[str, StageRecord]], list[dict[str, Any]]]] = {
-    "greeting": greeting_figures, "drqn": drqn_figures, "tea": tea_figures, "speed": speed_figures}
+    "greeting": greeting_figures, "drqn": drqn_figures, "tea": tea_figures, "speed": speed_figures,
+    "stress": lambda records: stress_figures(records, _figure)}
 
 
 def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: Sequence[str], counts: str,
@@ -407,6 +416,8 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
         missing = [s.name for s in needed if s.name not in records]
         if own:
             lines += _table(own)
+        if section == "stress":
+            lines += stress_tables(records)
         if missing:
             lines += [f"Not run in this output folder: {', '.join(missing)} (`tlfd reproduce --only {section}`).", ""]
         if section == "greeting":
@@ -463,6 +474,7 @@ def draw_plots(out: Path, records: dict[str, StageRecord], figures: list[dict[st
             for name in draw_experiments(Path(tmp), records[stage_name].results):
                 shutil.move(Path(tmp) / name, folder / f"{prefix}_{name}")
                 drawn.append(f"{prefix}_{name}")
+    drawn += stress_plots(plt, folder, records, _save)
     return drawn
 
 

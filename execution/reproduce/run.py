@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from execution.reproduce.pipeline import FULL, SECTIONS, build_stages, stage_configs
+from execution.reproduce.pipeline import DEFAULT_SECTIONS, FULL, SECTIONS, build_stages, stage_configs
 from execution.reproduce.report import collect, draw_plots, write_report, write_results
 from execution.reproduce.code import snapshot
 from execution.reproduce.stages import check_config_overrides, run_stages, with_upstream
@@ -38,7 +38,7 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
               workers: int = 1, config_path: str | Path | None = None, progress: bool = True,
               report: Callable[[str], None] = print, argv: Sequence[str] = (),
               executor: Executor | None = None) -> dict[str, Any]:
-    """Run every section (or those in ``only`` and their upstream stages) into ``out``; write
+    """Run the default sections (or those in ``only`` and their upstream stages) into ``out``; write
     ``results.json``, ``REPORT.md`` and ``plots/``; returns the results.
 
     The stages' episodes, folds and sweep cells run on ``executor`` (default: ``workers`` local
@@ -55,7 +55,7 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
     overrides = load_overrides(Path(config_path) if config_path is not None else None)
     configs = stage_configs(quick, overrides)
     stages = build_stages(configs, seed)
-    sections = list(only) if only else list(SECTIONS)
+    sections = list(only) if only else list(DEFAULT_SECTIONS)
     chosen = with_upstream(stages, [s.name for s in stages if s.section in sections])
     counts = ("full" if not quick else "--quick") + (f", with --config {config_path}" if config_path else "")
     began = time.perf_counter()
@@ -65,7 +65,8 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
         ran = [name for name, r in records.items() if r.ran]
         # Sections an earlier invocation finished into the same folder, with today's code, are reported too.
         earlier = run_stages(stages, out, cached_only=True, code=code)
-        reported = [s for s in SECTIONS if s in sections or all(t.name in earlier for t in stages if t.section == s)]
+        reported = [s for s in SECTIONS if s in sections or (any(t.section == s for t in stages) and all(
+            t.name in earlier for t in stages if t.section == s))]
         records = {**earlier, **records}
         write_json_atomic(out / "run.json", {"ran": ran, "cached": [n for n, r in records.items() if not r.ran]})
         wall = time.perf_counter() - began

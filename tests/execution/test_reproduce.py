@@ -14,6 +14,7 @@ from execution.cli import main
 from execution.reproduce import readme
 from execution.reproduce.code import code_version, snapshot
 from execution.reproduce.stages import STAGE_FILE, Stage, run_stages
+from execution.reproduce.stress_section import stress_stage_names
 from formats.atomic import write_text_atomic
 from formats.errors import UserError
 
@@ -134,19 +135,13 @@ def test_only_speed_writes_a_report_with_the_section_and_no_placeholder(speed_ru
     assert results["sections"] == {"speed": {"paper": "Speed (this stack)", "complete": True}}
 
 
-def test_a_rerun_runs_nothing_and_a_changed_stage_config_reruns_it_and_those_after_it(speed_run):
-    root, out, config = speed_run
+def test_a_rerun_of_real_stages_runs_nothing(speed_run):
+    _, out, config = speed_run
     mtimes = {p.parent.name: p.stat().st_mtime_ns for p in (out / "stages").glob(f"*/{STAGE_FILE}")}
     assert main(["reproduce", "--out", str(out), "--only", "speed", "--config", str(config)]) == 0
     assert _ran(out) == []
     assert {p.parent.name: p.stat().st_mtime_ns for p in (out / "stages").glob(f"*/{STAGE_FILE}")} == mtimes
-    changed = root / "changed.json"
-    changed.write_text(json.dumps({**TINY_SPEED, "greeting_itbn": {"itbn": {"estimator": "bdeu"}}}))
-    assert main(["reproduce", "--out", str(out), "--only", "speed", "--config", str(changed)]) == 0
-    assert _ran(out) == ["greeting_itbn", "speed_latency", "speed_loop"]
-    after = {p.parent.name: p.stat().st_mtime_ns for p in (out / "stages").glob(f"*/{STAGE_FILE}")}
-    assert after["greeting_data"] == mtimes["greeting_data"]
-    assert after["speed_generation"] == mtimes["speed_generation"]
+    # A changed config reruns that stage and those after it: the engine's test above, on cheap stages.
 
 
 def test_the_results_table_holds_only_numbers_of_the_results_json_it_names(speed_run, tmp_path):
@@ -212,6 +207,33 @@ def test_check_fails_on_a_results_json_of_other_code_without_stage_records(speed
     capsys.readouterr()
     assert readme.main(["--check", str(page)]) == 1
     assert "without per-stage code records" in capsys.readouterr().out
+
+
+# The stress section on one method: the oracle's ITBN-RM of the speed run's greeting data, one
+# rollout in each of three cells (every other stress stage has no rollouts, so it and the trainings
+# only it needs are left out).
+TINY_STRESS = {**TINY_SPEED, **{name: {"episodes": 0} for name, *_ in stress_stage_names()},
+               "stress_greeting_oracle_level0": {"episodes": 1, "levels": [3], "axes": ["latency"]}}
+
+
+def test_the_stress_section_rolls_a_method_out_in_every_cell_and_reports_its_table(speed_run):
+    root, out, _ = speed_run
+    config = root / "stress.json"
+    config.write_text(json.dumps(TINY_STRESS))
+    assert main(["reproduce", "--out", str(out), "--only", "stress", "--config", str(config)]) == 0
+    assert _ran(out) == ["stress_greeting_oracle_level0"]  # the greeting data and its ITBN: cached
+    stage = out / "stages" / "stress_greeting_oracle_level0"
+    assert sorted(p.name for p in (stage / "stress" / "cells").iterdir()) == ["all=3", "latency=3", "none"]
+    report = (out / "REPORT.md").read_text()
+    section = report[report.index("## Stress (perturbations)"):]
+    assert "| method | training | none | latency=3 | all=3 |" in section
+    row = next(line for line in section.splitlines() if line.startswith("| ITBN-RM, oracle observer"))
+    assert row.split(" | ")[2].startswith("1/1 (100%")  # the yardstick succeeds without perturbation
+    assert not PLACEHOLDERS.search(section), PLACEHOLDERS.search(section)
+    results = json.loads((out / "results.json").read_text())
+    ids = {f["id"] for f in results["figures"] if f["section"] == "stress"}
+    assert ids == {"stress.greeting.oracle.level0.none", "stress.greeting.oracle.level0.all=3"}
+    assert (out / "plots" / "stress_greeting.png").stat().st_size > 0
 
 
 # Every section, tiny: a few sessions and demonstrations at 32-64 px, networks of a few units, one
@@ -286,7 +308,9 @@ def test_an_unknown_section_is_a_one_line_error(tmp_path, capsys):
 @pytest.mark.parametrize("content, expected", [
     (None, "tiny.json"), ("{not json", "tiny.json"), ('{"nosuch_stage": {}}', "nosuch_stage"),
     ('{"greeting_data": {"sessions": "six"}}', "sessions"), ('{"greeting_data": {"colour": 1}}', "colour"),
-    ('{"greeting_itbn": {"itbn": {"estimator": 3}}}', "estimator")])
+    ('{"greeting_itbn": {"itbn": {"estimator": 3}}}', "estimator"),
+    ('{"stress_greeting_oracle_level0": {"levels": [4]}}', "stress_greeting_oracle_level0"),
+    ('{"stress_tea_data": {"perturb": "all=9"}}', "stress_tea_data.perturb")])
 def test_an_unreadable_or_wrong_config_is_a_one_line_error(tmp_path, capsys, content, expected):
     config = tmp_path / "tiny.json"
     if content is not None:
