@@ -1,7 +1,8 @@
 """LeRobot's dataset format (v3.0), to and from ours: :func:`export_lerobot` and :func:`import_lerobot`.
 
-The layout follows lerobot's own writer (``lerobot/datasets/utils.py`` and ``lerobot_dataset.py``,
-v0.4.x): every episode in one file of each kind, chunk 000::
+The layout follows lerobot's own reader (``lerobot/datasets/lerobot_dataset.py``, v0.4.x): every
+episode's frames in one data file, and each episode's video in a file of its own, as v3.0 allows
+(an episode's row names its video file by ``chunk_index`` and ``file_index``)::
 
     OUT/meta/info.json                          codebase_version "v3.0", fps, features, totals, paths
     OUT/meta/tasks.parquet                      the task string (index) and its task_index
@@ -12,15 +13,16 @@ v0.4.x): every episode in one file of each kind, chunk 000::
     OUT/data/chunk-000/file-000.parquet         a frame a row: timestamp, frame_index, episode_index,
                                                 index, task_index, subtask_index, observation.state,
                                                 observation.velocity, action, [observation.ee_pose]
-    OUT/videos/observation.images.CAMERA/chunk-000/file-000.mp4  the episodes' videos one after another
+    OUT/videos/observation.images.CAMERA/chunk-CCC/file-FFF.mp4  episode e's video, CCC, FFF = divmod(e, 1000)
     OUT/meta/tlfd.json, OUT/audio/, OUT/depth/  ours, which lerobot ignores (see below)
 
-Videos are remuxed, never re-encoded: each episode's H.264 packets go into the one file through
-ffmpeg's concat demuxer, as lerobot's ``concatenate_video_files`` does; episode ``e`` starts at
-``from_timestamp``, the frames before it over the fps. Sub-task frames are ours, end exclusive
-(``start_frame`` is the first frame at or after ``start_s``); SARM's intervals may overlap, as
-the greeting's response does with the robot's actions. ``subtask_index`` is the index in
-``meta/tlfd.json``'s labels of the one sub-task active at a frame, or -1 where none or several are.
+Videos are copied, never re-encoded or remuxed: episode ``e``'s MP4 (H.264, its first frame at
+time 0) becomes file ``e % chunks_size`` of chunk ``e // chunks_size``, as lerobot's
+``update_chunk_file_indices`` counts files; its ``from_timestamp`` is 0 and its ``to_timestamp``
+its frames over the fps. Sub-task frames are ours, end exclusive (``start_frame`` is the first
+frame at or after ``start_s``); SARM's intervals may overlap, as the greeting's response does
+with the robot's actions. ``subtask_index`` is the index in ``meta/tlfd.json``'s labels of the
+one sub-task active at a frame, or -1 where none or several are.
 
 LeRobot has no audio feature: the greeting's sound goes beside, ``audio/chunk-000/episode_EEEEEE.wav``
 (16 kHz mono as in our dataset), as does depth (``depth/chunk-000/episode_EEEEEE.npz``: a depth
@@ -36,7 +38,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -123,10 +124,31 @@ def _subtask_index(segments: tuple[Segment, ...], labels: tuple[str, ...], frame
     return index
 
 
-def _stats(column: np.ndarray) -> dict[str, Any]:
-    values = column.reshape(len(column), -1).astype(np.float64)
-    return {"min": values.min(0).tolist(), "max": values.max(0).tolist(), "mean": values.mean(0).tolist(),
-            "std": values.std(0).tolist(), "count": [len(values)]}
+def _stats(columns: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
+    """Each column's min, max, mean, std (per dimension) and count, as lerobot's ``meta/stats.json``
+    holds them: all columns side by side in float64, one reduction of each kind."""
+    flat = [values.reshape(len(values), -1) for values in columns.values()]
+    matrix = np.concatenate(flat, axis=1, dtype=np.float64)
+    mean = matrix.mean(0)
+    # The variance from the mean square (einsum makes no temporary the size of the table, which
+    # costs more than all the reductions); in float64 the cancellation is far below float32's step.
+    variance = np.einsum("ij,ij->j", matrix, matrix) / len(matrix) - mean * mean
+    reduced = {"min": matrix.min(0), "max": matrix.max(0), "mean": mean, "std": np.sqrt(np.maximum(variance, 0))}
+    edges = np.cumsum([0] + [part.shape[1] for part in flat]).tolist()
+    return {key: {**{name: values[start:end].tolist() for name, values in reduced.items()}, "count": [len(matrix)]}
+            for key, start, end in zip(columns, edges, edges[1:])}
+
+
+def _tasks_table(pa, task: str):
+    """``meta/tasks.parquet``'s table as lerobot writes it (``DataFrame.to_parquet``: the task strings
+    are the index, which pandas reads back from the "pandas" schema metadata), made without pandas."""
+    index = "__index_level_0__"
+    pandas = {"index_columns": [index], "column_indexes": [], "columns": [
+        {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+         "metadata": None},
+        {"name": None, "field_name": index, "pandas_type": "unicode", "numpy_type": "object", "metadata": None}]}
+    return pa.table({"task_index": pa.array([0], pa.int64()), index: pa.array([task], pa.string())},
+                    metadata={"pandas": json.dumps(pandas)})
 
 
 def _prepare_out(out: Path, overwrite: bool) -> Path:
@@ -155,30 +177,10 @@ def _move_into_place(tmp: Path, out: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def concatenate_videos(paths: list[Path], out: Path) -> int:
-    """Remux the videos ``paths`` one after another into ``out`` (no re-encoding; ffmpeg's concat
-    demuxer, as lerobot's ``concatenate_video_files``); returns the number of packets written."""
-    import av
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", suffix=".ffconcat", delete=False) as listing:
-        listing.write("ffconcat version 1.0\n" + "".join(f"file '{p.resolve()}'\n" for p in paths))
-    packets = 0
-    try:
-        with av.open(listing.name, format="concat", options={"safe": "0"}) as source, \
-                av.open(str(out), "w", format="mp4", options={"movflags": "faststart"}) as target:
-            stream_in = source.streams.video[0]
-            stream_out = target.add_stream_from_template(template=stream_in, opaque=True)
-            stream_out.time_base = stream_in.time_base
-            for packet in source.demux(stream_in):
-                if packet.dts is None:
-                    continue
-                packet.stream = stream_out
-                target.mux(packet)
-                packets += 1
-    finally:
-        os.unlink(listing.name)
-    return packets
+def video_file(episode: int) -> tuple[int, int]:
+    """The ``(chunk_index, file_index)`` of episode ``episode``'s video: a file an episode,
+    :data:`CHUNKS_SIZE` files a chunk."""
+    return divmod(episode, CHUNKS_SIZE)
 
 
 def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None,
@@ -199,10 +201,11 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
     fps = int(dataset.fps)
     schema = StateSchema.from_json(header["states"], str(dataset.root / "dataset.json")) if "states" in header else None
     camera = header["cameras"][0] if header.get("cameras") else "camera"
+    key = video_key(camera)
     tmp = _prepare_out(out, overwrite)
     try:
-        columns: dict[str, list[np.ndarray]] = {}
-        rows, video_paths = [], []
+        parts: dict[str, list[np.ndarray]] = {}
+        rows = []
         total = 0
         for number, episode in enumerate(dataset.episodes):
             frames = int(episode.meta["frames"])
@@ -213,20 +216,19 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
                 "task_index": np.zeros(frames, dtype=np.int64),
                 "subtask_index": _subtask_index(episode.segments, dataset.labels, frames)}
             if states is not None:
-                for key, name in STATE_FEATURES.items():
+                for feature, name in STATE_FEATURES.items():
                     values = getattr(states, name)
-                    if values.size or key != "observation.ee_pose":
-                        per_frame[key] = values.reshape(frames, -1)
-            for key, values in per_frame.items():
-                columns.setdefault(key, []).append(values)
-            start = total / fps
+                    if values.size or feature != "observation.ee_pose":
+                        per_frame[feature] = values.reshape(frames, -1)
+            for feature, values in per_frame.items():
+                parts.setdefault(feature, []).append(values)
+            chunk, file = video_file(number)
             rows.append({
                 "episode_index": number, "tasks": [dataset.task], "length": frames,
                 "data/chunk_index": 0, "data/file_index": 0,
                 "dataset_from_index": total, "dataset_to_index": total + frames,
-                f"videos/{video_key(camera)}/chunk_index": 0, f"videos/{video_key(camera)}/file_index": 0,
-                f"videos/{video_key(camera)}/from_timestamp": start,
-                f"videos/{video_key(camera)}/to_timestamp": start + frames / fps,
+                f"videos/{key}/chunk_index": chunk, f"videos/{key}/file_index": file,
+                f"videos/{key}/from_timestamp": 0.0, f"videos/{key}/to_timestamp": frames / fps,
                 "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
                 "sparse_subtask_names": [s.label for s in episode.segments],
                 "sparse_subtask_start_times": [s.start_s for s in episode.segments],
@@ -235,9 +237,12 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
                 "sparse_subtask_end_frames": [s.end_frame for s in episode.segments],
                 "success": episode.success, "tlfd_episode": episode.index,
                 "tlfd_meta": json.dumps(episode.meta)})
-            video_paths.append(episode.path / episode.meta.get("video", "video.mp4"))
-            for kind, key, suffix in (("audio", "audio", ".wav"), ("depth", "depth", ".npz")):
-                name = episode.meta.get(key)
+            video = tmp / VIDEO_PATH.format(video_key=key, chunk_index=chunk, file_index=file)
+            if file == 0:
+                video.parent.mkdir(parents=True)
+            shutil.copyfile(episode.path / episode.meta.get("video", "video.mp4"), video)
+            for kind, field, suffix in (("audio", "audio", ".wav"), ("depth", "depth", ".npz")):
+                name = episode.meta.get(field)
                 name = name.get("file") if isinstance(name, dict) else name
                 if isinstance(name, str):
                     target = tmp / kind / "chunk-000" / f"episode_{number:06d}{suffix}"
@@ -245,43 +250,34 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
                     shutil.copyfile(episode.path / name, target)
             total += frames
 
-        table = {}
-        for key, parts in columns.items():
-            values = np.concatenate(parts)
-            table[key] = pa.array(values) if values.ndim == 1 else \
-                pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), values.shape[1])
+        columns = {feature: np.concatenate(values) for feature, values in parts.items()}
+        table = {feature: pa.array(values) if values.ndim == 1 else
+                 pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), values.shape[1])
+                 for feature, values in columns.items()}
         data_path = tmp / DATA_PATH.format(chunk_index=0, file_index=0)
         data_path.parent.mkdir(parents=True)
         pq.write_table(pa.table(table), data_path)
         episodes_path = tmp / EPISODES_PATH
         episodes_path.parent.mkdir(parents=True)
         pq.write_table(pa.Table.from_pylist(rows), episodes_path)
-        import pandas as pd
+        pq.write_table(_tasks_table(pa, dataset.task), tmp / "meta" / "tasks.parquet")
 
-        # As lerobot writes it (DataFrame.to_parquet): the task strings are the index.
-        pd.DataFrame({"task_index": [0]}, index=[dataset.task]).to_parquet(tmp / "meta" / "tasks.parquet")
-
-        video = tmp / VIDEO_PATH.format(video_key=video_key(camera), chunk_index=0, file_index=0)
-        packets = concatenate_videos(video_paths, video)
-        if packets != total:
-            raise RuntimeError(f"{video}: {packets} packets remuxed from {total} frames")
-
-        features = _features(dataset, schema, [camera])
-        stats = {key: _stats(np.concatenate(parts)) for key, parts in columns.items()}
-        write_json_atomic(tmp / "meta" / "stats.json", stats)
-        write_json_atomic(tmp / "meta" / "info.json", {
+        # Plain writes: the folder is renamed into place whole. stats.json compact, as json.dumps
+        # with an indent runs in Python (slower than computing the stats).
+        (tmp / "meta" / "stats.json").write_text(json.dumps(_stats(columns)) + "\n")
+        (tmp / "meta" / "info.json").write_text(json.dumps({
             "codebase_version": CODEBASE_VERSION, "robot_type": schema.robot if schema is not None else None,
             "total_episodes": len(rows), "total_frames": total, "total_tasks": 1, "chunks_size": CHUNKS_SIZE,
             "data_files_size_in_mb": 100, "video_files_size_in_mb": 200, "fps": fps,
             "splits": {"train": f"0:{len(rows)}"}, "data_path": DATA_PATH, "video_path": VIDEO_PATH,
-            "features": features})
-        write_json_atomic(tmp / "meta" / "tlfd.json", {"repo_id": repo_id or f"tlfd/{dataset.task}",
-                                                       "camera": camera, "dataset": header})
+            "features": _features(dataset, schema, [camera])}, indent=2) + "\n")
+        (tmp / "meta" / "tlfd.json").write_text(json.dumps({"repo_id": repo_id or f"tlfd/{dataset.task}",
+                                                            "camera": camera, "dataset": header}, indent=2) + "\n")
         _move_into_place(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return ExportSummary(out, len(rows), total, (video_key(camera),), schema is not None)
+    return ExportSummary(out, len(rows), total, (key,), schema is not None)
 
 
 def read_info(root: Path) -> dict[str, Any]:
@@ -427,7 +423,8 @@ def import_lerobot(source: str | Path, out: str | Path, camera: str | None = Non
     ``camera``: the video feature that becomes ``video.mp4`` (default: the first). ``task``: the
     dataset's task name (default: the folder's name). One of our exports comes back as it was
     (``meta/tlfd.json``); another LeRobot dataset gets every label as the robot's, the label rules
-    its segments need, and states where it has positions, velocities and actions."""
+    its segments need, and states where it has positions, velocities and actions. A video file of
+    one episode (as our export writes them) is copied; a file of several is cut by :func:`split_video`."""
     _pyarrow()
     root, out = Path(source), Path(out)
     if not root.is_dir():
@@ -492,7 +489,10 @@ def import_lerobot(source: str | Path, out: str | Path, camera: str | None = Non
             video = root / info.get("video_path", VIDEO_PATH).format(video_key=camera, chunk_index=chunk, file_index=file)
             if not video.is_file():
                 raise UserError(f"{video}: missing (meta/episodes names it)")
-            split_video(video, [spans[k] for k in chosen], [targets[k] for k in chosen])
+            if len(chosen) == 1 and spans[chosen[0]][0] == 0:
+                shutil.copyfile(video, targets[chosen[0]])  # a file of one episode, as our export writes
+            else:
+                split_video(video, [spans[k] for k in chosen], [targets[k] for k in chosen])
         write_json_atomic(tmp / "dataset.json", header)
         read_dataset(tmp)  # what we wrote, checked as any reader checks it
         if out.exists():

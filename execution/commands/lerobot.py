@@ -15,8 +15,8 @@ def register(subparsers) -> None:
     formats.required = True
     sub = formats.add_parser(
         "lerobot", help="a LeRobot v3.0 dataset: video, robot states and actions, SARM sub-task columns",
-        description="Write DATA as a LeRobot v3.0 dataset at OUT: the camera as a video feature (remuxed, not "
-                    "re-encoded), observation.state, observation.velocity, action (and observation.ee_pose for "
+        description="Write DATA as a LeRobot v3.0 dataset at OUT: the camera as a video feature (each "
+                    "episode's video copied into a file of its own, not re-encoded), observation.state, observation.velocity, action (and observation.ee_pose for "
                     "tea), the task, the sub-tasks as SARM's episode columns and a per-frame subtask_index. "
                     "Sound and depth go beside (LeRobot has no feature for them). A dataset without states "
                     "(version 2) exports video and sub-tasks only. Needs pip install 'temporal-lfd[lerobot]'.")
@@ -35,7 +35,7 @@ def register(subparsers) -> None:
         "lerobot", help="a LeRobot v3.0 dataset whose episodes carry SARM sub-task columns",
         description="Write the LeRobot v3.0 dataset IN, whose episodes carry SARM sub-task columns "
                     "(sparse_subtask_names, _start_times, _end_times), as our dataset DATA: one camera's video "
-                    "(remuxed), the sub-tasks as segments, and states where IN has observation.state, "
+                    "(copied, or cut by remuxing where a file holds several episodes), the sub-tasks as segments, and states where IN has observation.state, "
                     "observation.velocity and action. An export of ours comes back as it was.")
     sub.add_argument("source", type=Path, metavar="IN", help="the LeRobot dataset folder (meta/info.json)")
     sub.add_argument("data", type=output_dir, metavar="DATA", help="the dataset folder to write (new or empty)")

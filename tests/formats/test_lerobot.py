@@ -66,15 +66,19 @@ def _check_export(data, out):
     stats = json.loads((out / "meta" / "stats.json").read_text())
     assert set(stats) == set(frames)
     [key] = [k for k, f in features.items() if f["dtype"] == "video"]
-    with av.open(str(out / info["video_path"].format(video_key=key, chunk_index=0, file_index=0))) as container:
-        times = [float(f.pts * f.time_base) for f in container.decode(video=0)]
-    assert len(times) == info["total_frames"], "one video frame per data row"
     for number, (episode, row) in enumerate(zip(dataset.episodes, episodes)):
+        # A video file an episode, as many to a chunk as info.json's chunks_size, from time 0.
+        assert (row[f"videos/{key}/chunk_index"], row[f"videos/{key}/file_index"]) == divmod(number, info["chunks_size"])
+        assert row[f"videos/{key}/from_timestamp"] == 0 and row[f"videos/{key}/to_timestamp"] == row["length"] / info["fps"]
+        video = out / info["video_path"].format(video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
+                                                file_index=row[f"videos/{key}/file_index"])
+        with av.open(str(video)) as container:
+            times = [float(f.pts * f.time_base) for f in container.decode(video=0)]
         span = slice(row["dataset_from_index"], row["dataset_to_index"])
-        assert row["length"] == episode.meta["frames"] == span.stop - span.start
+        assert row["length"] == episode.meta["frames"] == span.stop - span.start == len(times), "a video frame a row"
         assert frames["frame_index"][span] == list(range(row["length"]))
         expected = row[f"videos/{key}/from_timestamp"] + np.asarray(frames["timestamp"][span], dtype=np.float64)
-        assert np.abs(np.asarray(times[span]) - expected).max() < TIMESTAMP_TOLERANCE_S
+        assert np.abs(np.asarray(times) - expected).max() < TIMESTAMP_TOLERANCE_S
         assert np.abs(np.diff(frames["timestamp"][span]) - 1 / info["fps"]).max() < TIMESTAMP_TOLERANCE_S
         assert row["sparse_subtask_names"] == [s.label for s in episode.segments]
         assert row["sparse_subtask_start_times"] == [s.start_s for s in episode.segments]
@@ -95,7 +99,7 @@ def test_tea_exports_to_lerobot_and_comes_back_with_the_same_segments_and_states
     import_lerobot(out, back)
     assert (back / "dataset.json").read_bytes() == (tiny_tea / "dataset.json").read_bytes()
     for episode in sorted((tiny_tea / "episodes").iterdir()):
-        for name in ("segments.json", "states.npz", "meta.json"):
+        for name in ("segments.json", "states.npz", "meta.json", "video.mp4"):
             assert (back / "episodes" / episode.name / name).read_bytes() == (episode / name).read_bytes(), name
     assert len(read_dataset(back, media="decode").episodes) == 4
 
@@ -167,15 +171,55 @@ def test_episodes_without_subtask_labels_are_refused(tmp_path, capsys):
     assert "has no sub-task labels" in capsys.readouterr().err and not (tmp_path / "back").exists()
 
 
+def _one_video_file(root):
+    """Rewrite the export at ``root`` as lerobot's own writer lays it out: every episode's video in
+    file-000, one after another (packets remuxed through ffmpeg's concat demuxer, as lerobot's
+    concatenate_video_files does), each episode's from_timestamp where it starts."""
+    import pyarrow as pa
+
+    info = json.loads((root / "meta" / "info.json").read_text())
+    [key] = [k for k, f in info["features"].items() if f["dtype"] == "video"]
+    path = root / "meta" / "episodes" / "chunk-000" / "file-000.parquet"
+    rows = pq.read_table(path).to_pylist()
+    videos = [root / info["video_path"].format(video_key=key, chunk_index=r[f"videos/{key}/chunk_index"],
+                                               file_index=r[f"videos/{key}/file_index"]) for r in rows]
+    listing = root / "videos.ffconcat"
+    listing.write_text("ffconcat version 1.0\n" + "".join(f"file '{v.resolve()}'\n" for v in videos))
+    joined = root / "joined.mp4"
+    with av.open(str(listing), format="concat", options={"safe": "0"}) as source, \
+            av.open(str(joined), "w", format="mp4") as target:
+        stream = target.add_stream_from_template(template=source.streams.video[0], opaque=True)
+        stream.time_base = source.streams.video[0].time_base
+        for packet in source.demux(source.streams.video[0]):
+            if packet.dts is not None:
+                packet.stream = stream
+                target.mux(packet)
+    for video in videos:
+        video.unlink()
+    joined.rename(videos[0])
+    listing.unlink()
+    start = 0.0
+    for row in rows:
+        row[f"videos/{key}/file_index"] = 0
+        row[f"videos/{key}/from_timestamp"], row[f"videos/{key}/to_timestamp"] = start, start + row["length"] / info["fps"]
+        start = row[f"videos/{key}/to_timestamp"]
+    pq.write_table(pa.Table.from_pylist(rows), path)
+
+
 def test_a_foreign_lerobot_dataset_imports_with_rules_from_its_segments(tmp_path):
     data = _toy_dataset(tmp_path / "data")
     export_lerobot(data, tmp_path / "lr")
     (tmp_path / "lr" / "meta" / "tlfd.json").unlink()
+    _one_video_file(tmp_path / "lr")  # lerobot's own layout: the import cuts the one file by episode
+    frames = [read_dataset(data).episodes[k].meta["frames"] for k in range(2)]
     shutil.rmtree(tmp_path / "data")
     summary = import_lerobot(tmp_path / "lr", tmp_path / "back", task="toy")
     dataset = read_dataset(tmp_path / "back")
     assert summary.states and dataset.header["may_overlap"] == [["response", "sd"]]
     assert dataset.actors == {"sd": "robot", "response": "robot", "reward": "robot"}
+    for episode, count in zip(dataset.episodes, frames):
+        with av.open(str(episode.path / "video.mp4")) as container:
+            assert sum(1 for _ in container.decode(video=0)) == count
 
 
 def test_validate_finds_states_of_the_wrong_shape_or_not_finite(tmp_path):
