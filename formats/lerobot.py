@@ -14,6 +14,7 @@ episode's frames in one data file, and each episode's video in a file of its own
                                                 index, task_index, subtask_index, observation.state,
                                                 observation.velocity, action, [observation.ee_pose]
     OUT/videos/observation.images.CAMERA/chunk-CCC/file-FFF.mp4  episode e's video, CCC, FFF = divmod(e, 1000)
+    OUT/videos/observation.images.depth/chunk-CCC/file-FFF.mp4   where every episode has depth: its 8-bit video
     OUT/meta/tlfd.json, OUT/audio/, OUT/depth/  ours, which lerobot ignores (see below)
 
 Videos are copied, never re-encoded or remuxed: episode ``e``'s MP4 (H.264, its first frame at
@@ -24,9 +25,17 @@ frame at or after ``start_s``); SARM's intervals may overlap, as the greeting's 
 with the robot's actions. ``subtask_index`` is the index in ``meta/tlfd.json``'s labels of the
 one sub-task active at a frame, or -1 where none or several are.
 
-LeRobot has no audio feature: the greeting's sound goes beside, ``audio/chunk-000/episode_EEEEEE.wav``
-(16 kHz mono as in our dataset), as does depth (``depth/chunk-000/episode_EEEEEE.npz``: a depth
-map in uint16 millimetres has no lossless place among lerobot's 8-bit videos). ``meta/tlfd.json``
+Depth (an episode's ``depth.npz``, uint16 millimetres) becomes the video feature
+``observation.images.depth`` (``video.is_depth_map`` true), encoded once by :class:`sim.video.VideoWriter`
+(deterministic x264, here at crf 0): each frame quantised to 8 bits over 0 to
+:data:`DEPTH_RANGE_MM` millimetres, :data:`DEPTH_STEP_MM` a level (``round(mm / 16)``, beyond the
+range 255), grey in all three channels. x264 at crf 0 is lossless in YUV, but RGB to limited-range
+YUV and back moves a level by up to one, so a decoded channel is within a level of ``round(mm / 16)``
+and times 16 within 24 mm of the depth below 4080 mm (``info.json``'s ``video.depth_range_mm`` and
+``video.depth_step_mm`` say so).
+The lossless ``depth.npz`` is copied beside as well (``depth/chunk-000/episode_EEEEEE.npz``), which
+:func:`import_lerobot` copies back. LeRobot has no audio feature: the greeting's sound goes beside,
+``audio/chunk-000/episode_EEEEEE.wav`` (16 kHz mono as in our dataset). ``meta/tlfd.json``
 holds our ``dataset.json`` and an episode's ``meta.json`` is its ``tlfd_meta`` column, so that
 :func:`import_lerobot` gives back the same dataset: the same segments, states, meta and media.
 
@@ -55,6 +64,9 @@ CHUNKS_SIZE = 1000  # lerobot's DEFAULT_CHUNK_SIZE, files a chunk
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
+DEPTH_STEP_MM = 16  # millimetres a level of the depth video: 0..255 covers 0..4080 mm
+DEPTH_RANGE_MM = (0, 255 * DEPTH_STEP_MM)  # the greeting's room is within 2.9 m; farther clips to 255
+DEPTH_KEY = "observation.images.depth"
 TIMESTAMP_TOLERANCE_S = 1e-4  # lerobot's tolerance_s against 1/fps
 SUBTASK_COLUMNS = ("names", "start_times", "end_times", "start_frames", "end_frames")
 STATE_FEATURES = {"observation.state": "joint_position", "observation.velocity": "joint_velocity",
@@ -92,15 +104,20 @@ def _state_names(schema: StateSchema) -> dict[str, list[str]]:
                                     for field in ("x", "y", "z", "qw", "qx", "qy", "qz")]}
 
 
-def _features(dataset: Dataset, schema: StateSchema | None, cameras: list[str]) -> dict[str, Any]:
+def _features(dataset: Dataset, schema: StateSchema | None, cameras: list[str], depth: bool) -> dict[str, Any]:
     header = dataset.header
     features: dict[str, Any] = {}
-    for camera in cameras:
-        features[video_key(camera)] = {
+    for key in [video_key(camera) for camera in cameras] + ([DEPTH_KEY] if depth else []):
+        features[key] = {
             "dtype": "video", "shape": [header["height"], header["width"], 3], "names": ["height", "width", "channels"],
             "info": {"video.height": header["height"], "video.width": header["width"], "video.codec": "h264",
-                     "video.pix_fmt": "yuv444p", "video.is_depth_map": False, "video.fps": int(dataset.fps),
+                     "video.pix_fmt": "yuv444p", "video.is_depth_map": key == DEPTH_KEY, "video.fps": int(dataset.fps),
                      "video.channels": 3, "has_audio": False}}
+    if depth:
+        features[DEPTH_KEY]["info"].update({
+            "video.depth_unit": "mm", "video.depth_range_mm": list(DEPTH_RANGE_MM), "video.depth_step_mm": DEPTH_STEP_MM,
+            "video.depth_encoding": f"each channel round(mm / {DEPTH_STEP_MM}), clipped to 255; mm = value * "
+                                    f"{DEPTH_STEP_MM} (within a level: RGB to limited-range YUV444, x264 crf 0)"})
     if schema is not None:
         for key, names in _state_names(schema).items():
             if names:
@@ -110,6 +127,56 @@ def _features(dataset: Dataset, schema: StateSchema | None, cameras: list[str]) 
         features[key] = {"dtype": dtype, "shape": [1], "names": None}
     features["subtask_index"] = {"dtype": "int64", "shape": [1], "names": list(dataset.labels)}
     return features
+
+
+def _depth_name(meta: dict[str, Any]) -> str | None:
+    name = meta.get("depth")
+    return name if isinstance(name, str) else None
+
+
+def quantise_depth(depth_mm: np.ndarray) -> np.ndarray:
+    """uint16 millimetres as the depth video's 8-bit levels: ``round(mm / DEPTH_STEP_MM)``, at most 255."""
+    return np.minimum((depth_mm.astype(np.uint32) + DEPTH_STEP_MM // 2) // DEPTH_STEP_MM, 255).astype(np.uint8)
+
+
+def depth_frames(path: Path):
+    """The ``(H, W)`` uint16 frames of a ``depth.npz``'s ``depth_mm``, one at a time (the archive's
+    member read as it is inflated, so memory stays at a frame)."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as archive, archive.open("depth_mm.npy") as member:
+        major, _ = np.lib.format.read_magic(member)
+        read_header = np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = read_header(member)
+        if dtype != np.uint16 or fortran or len(shape) != 3:
+            raise DatasetError(f"{path}: depth_mm is {dtype}{list(shape)}, expected C-ordered uint16 (frames, H, W)")
+        size = shape[1] * shape[2] * 2
+        for _ in range(shape[0]):
+            raw = member.read(size)
+            if len(raw) != size:
+                raise DatasetError(f"{path}: depth_mm ends before its {shape[0]} frames")
+            yield np.frombuffer(raw, dtype=dtype).reshape(shape[1:])
+
+
+def write_depth_video(source: Path, target: Path, fps: int) -> int:
+    """Encode ``source`` (a ``depth.npz``) as the depth feature's video at ``target`` (see the module
+    docstring); returns its frames."""
+    from sim.video import VideoWriter
+
+    writer = None
+    try:
+        for frame in depth_frames(source):
+            if writer is None:
+                writer = VideoWriter(target, fps, frame.shape[1], frame.shape[0], crf=0)
+            writer.write(np.repeat(quantise_depth(frame)[:, :, None], 3, axis=2))
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if writer is None:
+        raise DatasetError(f"{source}: holds no depth frames")
+    writer.close()
+    return writer.frames
 
 
 def _subtask_index(segments: tuple[Segment, ...], labels: tuple[str, ...], frames: int) -> np.ndarray:
@@ -202,6 +269,9 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
     schema = StateSchema.from_json(header["states"], str(dataset.root / "dataset.json")) if "states" in header else None
     camera = header["cameras"][0] if header.get("cameras") else "camera"
     key = video_key(camera)
+    # A video feature is in every episode or none: depth where every episode has it (else beside only).
+    depth = bool(dataset.episodes) and all(_depth_name(e.meta) for e in dataset.episodes) and key != DEPTH_KEY
+    keys = (key, DEPTH_KEY) if depth else (key,)
     tmp = _prepare_out(out, overwrite)
     try:
         parts: dict[str, list[np.ndarray]] = {}
@@ -223,12 +293,14 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
             for feature, values in per_frame.items():
                 parts.setdefault(feature, []).append(values)
             chunk, file = video_file(number)
+            files = {}
+            for name in keys:
+                files.update({f"videos/{name}/chunk_index": chunk, f"videos/{name}/file_index": file,
+                              f"videos/{name}/from_timestamp": 0.0, f"videos/{name}/to_timestamp": frames / fps})
             rows.append({
                 "episode_index": number, "tasks": [dataset.task], "length": frames,
                 "data/chunk_index": 0, "data/file_index": 0,
-                "dataset_from_index": total, "dataset_to_index": total + frames,
-                f"videos/{key}/chunk_index": chunk, f"videos/{key}/file_index": file,
-                f"videos/{key}/from_timestamp": 0.0, f"videos/{key}/to_timestamp": frames / fps,
+                "dataset_from_index": total, "dataset_to_index": total + frames, **files,
                 "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
                 "sparse_subtask_names": [s.label for s in episode.segments],
                 "sparse_subtask_start_times": [s.start_s for s in episode.segments],
@@ -241,6 +313,11 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
             if file == 0:
                 video.parent.mkdir(parents=True)
             shutil.copyfile(episode.path / episode.meta.get("video", "video.mp4"), video)
+            if depth:
+                target = tmp / VIDEO_PATH.format(video_key=DEPTH_KEY, chunk_index=chunk, file_index=file)
+                source = episode.path / _depth_name(episode.meta)
+                if write_depth_video(source, target, fps) != frames:
+                    raise DatasetError(f"{source}: depth frames differ from meta.json's {frames}")
             for kind, field, suffix in (("audio", "audio", ".wav"), ("depth", "depth", ".npz")):
                 name = episode.meta.get(field)
                 name = name.get("file") if isinstance(name, dict) else name
@@ -270,14 +347,14 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
             "total_episodes": len(rows), "total_frames": total, "total_tasks": 1, "chunks_size": CHUNKS_SIZE,
             "data_files_size_in_mb": 100, "video_files_size_in_mb": 200, "fps": fps,
             "splits": {"train": f"0:{len(rows)}"}, "data_path": DATA_PATH, "video_path": VIDEO_PATH,
-            "features": _features(dataset, schema, [camera])}, indent=2) + "\n")
+            "features": _features(dataset, schema, [camera], depth)}, indent=2) + "\n")
         (tmp / "meta" / "tlfd.json").write_text(json.dumps({"repo_id": repo_id or f"tlfd/{dataset.task}",
                                                             "camera": camera, "dataset": header}, indent=2) + "\n")
         _move_into_place(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return ExportSummary(out, len(rows), total, (key,), schema is not None)
+    return ExportSummary(out, len(rows), total, keys, schema is not None)
 
 
 def read_info(root: Path) -> dict[str, Any]:

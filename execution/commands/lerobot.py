@@ -18,7 +18,9 @@ def register(subparsers) -> None:
         description="Write DATA as a LeRobot v3.0 dataset at OUT: the camera as a video feature (each "
                     "episode's video copied into a file of its own, not re-encoded), observation.state, observation.velocity, action (and observation.ee_pose for "
                     "tea), the task, the sub-tasks as SARM's episode columns and a per-frame subtask_index. "
-                    "Sound and depth go beside (LeRobot has no feature for them). A dataset without states "
+                    "Depth, where every episode has it, becomes observation.images.depth (8 bits over 0-4080 mm, "
+                    "16 mm a level), and its lossless depth.npz goes beside, as the sound does (LeRobot has no "
+                    "audio feature). A dataset without states "
                     "(version 2) exports video and sub-tasks only. Needs pip install 'temporal-lfd[lerobot]'.")
     sub.add_argument("data", type=Path, metavar="DATA", help="the dataset folder")
     sub.add_argument("out", type=output_dir, metavar="OUT", help="the LeRobot dataset folder to write")

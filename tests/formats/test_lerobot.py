@@ -15,7 +15,9 @@ pq = pytest.importorskip("pyarrow.parquet")
 from execution.cli import main  # noqa: E402
 from formats.atomic import write_json_atomic  # noqa: E402
 from formats.dataset import DatasetHeader, Segment, read_dataset  # noqa: E402
-from formats.lerobot import TIMESTAMP_TOLERANCE_S, export_lerobot, import_lerobot  # noqa: E402
+from formats.lerobot import (DEPTH_STEP_MM, TIMESTAMP_TOLERANCE_S, export_lerobot, import_lerobot,  # noqa: E402
+                             quantise_depth)
+from sim.depth import DepthWriter  # noqa: E402
 from formats.states import EpisodeStates, StateSchema, write_states  # noqa: E402
 from sim.video import write_video  # noqa: E402
 
@@ -65,8 +67,9 @@ def _check_export(data, out):
     assert pq.read_table(out / "meta" / "tasks.parquet").to_pandas().index.tolist() == [dataset.task]
     stats = json.loads((out / "meta" / "stats.json").read_text())
     assert set(stats) == set(frames)
-    [key] = [k for k, f in features.items() if f["dtype"] == "video"]
-    for number, (episode, row) in enumerate(zip(dataset.episodes, episodes)):
+    keys = [k for k, f in features.items() if f["dtype"] == "video"]
+    for (number, (episode, row)), key in ((item, key) for item in enumerate(zip(dataset.episodes, episodes))
+                                          for key in keys):
         # A video file an episode, as many to a chunk as info.json's chunks_size, from time 0.
         assert (row[f"videos/{key}/chunk_index"], row[f"videos/{key}/file_index"]) == divmod(number, info["chunks_size"])
         assert row[f"videos/{key}/from_timestamp"] == 0 and row[f"videos/{key}/to_timestamp"] == row["length"] / info["fps"]
@@ -102,6 +105,46 @@ def test_tea_exports_to_lerobot_and_comes_back_with_the_same_segments_and_states
         for name in ("segments.json", "states.npz", "meta.json", "video.mp4"):
             assert (back / "episodes" / episode.name / name).read_bytes() == (episode / name).read_bytes(), name
     assert len(read_dataset(back, media="decode").episodes) == 4
+
+
+def test_depth_is_a_video_feature_of_8_bit_levels_and_its_npz_comes_back_byte_for_byte(tmp_path):
+    """Depth (uint16 mm) as ``observation.images.depth``: a decoded frame is within a level of
+    round(mm / 16) (0 to 4080 mm, clipped beyond), and the lossless depth.npz still round-trips.
+    (A toy dataset: generating a greeting session with --depth takes 15 s on the dev machine.)"""
+    data = _toy_dataset(tmp_path / "data")
+    rng = np.random.default_rng(1)
+    for folder in sorted((data / "episodes").iterdir()):
+        meta = json.loads((folder / "meta.json").read_text())
+        # A smooth ramp (a wall at 0.5-3 m), noise, and a patch beyond the range (clipped to 255).
+        ramp = np.linspace(500, 3000, 8)[None, :] + rng.normal(0, 30, (meta["frames"], 8, 8))
+        ramp[:, :2, :2] = 6000
+        with DepthWriter(folder / "depth.npz", 8, 8) as writer:
+            for frame in np.round(ramp).astype(np.uint16):
+                writer.write(frame)
+        write_json_atomic(folder / "meta.json", {**meta, "depth": "depth.npz"})
+    out = tmp_path / "lerobot"
+    summary = export_lerobot(data, out)
+    assert summary.video_keys == ("observation.images.cam", "observation.images.depth")
+    info, _, episodes = _check_export(data, out)  # both videos: a frame a row, timestamps
+    feature = info["features"]["observation.images.depth"]
+    assert feature["dtype"] == "video" and feature["shape"] == [8, 8, 3] and feature["info"]["video.is_depth_map"]
+    assert feature["info"]["video.depth_range_mm"] == [0, 255 * DEPTH_STEP_MM]
+    for row in episodes:
+        number = row["episode_index"]
+        with np.load(data / "episodes" / f"{number:06d}" / "depth.npz") as archive:
+            depth = archive["depth_mm"]
+        video = out / "videos" / "observation.images.depth" / "chunk-000" / f"file-{number:03d}.mp4"
+        with av.open(str(video)) as container:
+            decoded = np.stack([f.to_ndarray(format="rgb24") for f in container.decode(video=0)]).astype(int)
+        assert len(decoded) == len(depth) == row["length"]
+        assert np.abs(decoded - quantise_depth(depth)[..., None].astype(int)).max() <= 1
+        assert decoded[:, :2, :2].min() >= 254  # beyond 4080 mm
+        near = depth < 255 * DEPTH_STEP_MM
+        assert np.abs(decoded[..., 0] * DEPTH_STEP_MM - depth.astype(int))[near].max() <= 1.5 * DEPTH_STEP_MM
+    back = tmp_path / "back"
+    import_lerobot(out, back)
+    for folder in sorted((data / "episodes").iterdir()):
+        assert (back / "episodes" / folder.name / "depth.npz").read_bytes() == (folder / "depth.npz").read_bytes()
 
 
 def test_overlapping_subtasks_and_their_per_frame_index(tmp_path):
