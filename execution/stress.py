@@ -10,7 +10,8 @@ observer read windows (the greeting), the share of them it read right. A cell is
 ``none`` (no perturbation), ``AXIS=LEVEL`` or ``all=LEVEL``.
 
     OUT/cells/<cell>/eval_info.json   the cell's rollouts
-    OUT/stress.json                   {"task", "model", "observer", "episodes", "seed", "cells": [...]}
+    OUT/stress.json                   {"task", "model", "observer", "episodes", "seed", "training_levels",
+                                       "cells": [...]}
     OUT/stress.md                     the table, one row per axis, one column per level
 """
 
@@ -47,6 +48,33 @@ def stress_cells(task: str, axes: Sequence[str] | None, levels: Sequence[int]) -
     if bad or not levels:
         raise UserError(f"--stress-levels must be levels 1-3, got {','.join(map(str, levels)) or 'none'}")
     return ["none"] + [f"{axis}={level}" for axis in chosen for level in levels] + [f"all={level}" for level in levels]
+
+
+def training_levels(model_dir: str | Path) -> dict[str, int]:
+    """Each axis's level in the ``--perturb`` of the data the model was trained on (``model.json``'s
+    ``training.perturb``; none for level-0 data). An axis given custom ranges counts as level 3."""
+    from formats.jsonfile import read_json_object
+
+    training = read_json_object(Path(model_dir) / "model.json", UserError).get("training") or {}
+    perturb = training.get("perturb") or {}
+    levels = {axis: int(level) for axis, level in (perturb.get("levels") or {}).items()}
+    levels.update({axis: LEVELS[-1] for axis in perturb.get("custom") or {}})
+    return levels
+
+
+def held_out_only(cells: Sequence[str], trained: dict[str, int], model_dir: str | Path) -> None:
+    """Refuse a cell inside the training range (an axis at a level at or below the one it was trained
+    at; ``all=L`` when any axis was trained at L or above): a held-out table has only unseen levels."""
+    for cell in cells:
+        axis, _, level = cell.partition("=")
+        if not level:
+            continue
+        inside = (any(trained_level >= int(level) for trained_level in trained.values()) if axis == "all"
+                  else trained.get(axis, 0) >= int(level))
+        if inside:
+            spec = ",".join(f"{a}={k}" for a, k in sorted(trained.items()))
+            raise UserError(f"--stress-held-out: cell {cell} lies inside the training range of {model_dir} "
+                            f"(trained on --perturb {spec}); choose higher --stress-levels")
 
 
 def stress_table(out: str | Path) -> dict[str, Any]:
@@ -94,12 +122,19 @@ def _markdown(table: dict[str, Any]) -> str:
 
 def stress(task: str, model_dir: str | Path, out: str | Path, episodes: int = 10, seed: int = 0,
            levels: Sequence[int] = (1, 2, 3), axes: Sequence[str] | None = None, observer: str = "learned",
-           report: Callable[[str], None] | None = None, **rollout_options: Any) -> dict[str, Any]:
-    """Roll the model out in every cell (resuming what a run before finished); write and return the table."""
+           report: Callable[[str], None] | None = None, held_out: bool = False,
+           **rollout_options: Any) -> dict[str, Any]:
+    """Roll the model out in every cell (resuming what a run before finished); write and return the table.
+
+    ``held_out``: refuse, before any rollout, a cell inside the model's training range
+    (:func:`held_out_only`). The table records the training's levels either way."""
     from execution.rollout import rollout
 
     out = Path(out)
     cells = stress_cells(task, axes, levels)
+    trained = training_levels(model_dir)
+    if held_out:
+        held_out_only(cells, trained, model_dir)
     for index, cell in enumerate(cells):
         spec = parse_spec(task, None if cell == "none" else cell)
         info = rollout(task, model_dir, episodes, out / "cells" / cell, seed=seed, observer=observer, perturb=spec,
@@ -108,7 +143,7 @@ def stress(task: str, model_dir: str | Path, out: str | Path, episodes: int = 10
             successes = sum(bool(e["success"]) for e in info["per_episode"])
             report(f"stress {index + 1}/{len(cells)} {cell}: {successes}/{episodes}")
     table = {"task": task, "model": str(model_dir), "observer": observer, "episodes": episodes, "seed": seed,
-             **stress_table(out)}
+             "training_levels": trained, **stress_table(out)}
     write_json_atomic(out / "stress.json", table)
     tmp = out / ".stress.md.tmp"
     tmp.write_text(_markdown(table))

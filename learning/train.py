@@ -47,6 +47,9 @@ def training_data(dataset, test_fraction: float, split_seed: int, data_dir: Path
         "train_episodes": len(train),
         "test_episodes": len(dataset.episodes) - len(chosen),
         "failed_episodes_left_out": failed,
+        # The dataset's --perturb (dataset.json's perturb: spec, levels, custom ranges), or None at level 0:
+        # what evaluate --stress --stress-held-out counts as inside the training range.
+        "perturb": dataset.header.get("perturb"),
     }
     return TrainingData(dataset, tuple(train), info)
 

@@ -93,6 +93,10 @@ def register(subparsers) -> None:
                           help="with --stress: the levels (default 1,2,3)")
     evaluate.add_argument("--stress-axes", default=None, metavar="AXIS,AXIS",
                           help="with --stress: only these axes (default: every axis of the task)")
+    evaluate.add_argument("--stress-held-out", action="store_true",
+                          help="with --stress: refuse any cell inside the model's training range (an axis at or "
+                               "below the level of the --perturb its data was generated with, model.json's "
+                               "training.perturb), so that the table holds unseen levels only")
     evaluate.add_argument("--episodes", type=positive_int, default=10,
                           help="with --stress: rollouts a cell (default 10)")
     evaluate.add_argument("--observer", choices=("oracle", "noisy", "learned"), default="learned",
@@ -205,5 +209,6 @@ def _evaluate_stress(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else args.model / "eval-stress"
     stress(args.task, args.model, out, episodes=args.episodes, seed=args.seed, levels=levels, axes=axes,
            observer=args.observer, report=print, executor=executor_from(args), width=args.width,
-           height=args.height, render=args.render, observer_model=args.observer_model, progress=True)
+           height=args.height, render=args.render, observer_model=args.observer_model, progress=True,
+           held_out=args.stress_held_out)
     return 0

@@ -54,3 +54,30 @@ def test_bad_stress_options_are_one_line(model_dir, tmp_path, capsys, argv, mess
 def test_evaluate_without_stress_still_needs_data(model_dir, capsys):
     assert main(["evaluate", "greeting", "--model", str(model_dir)]) == 2
     assert "--data is needed" in capsys.readouterr().err
+
+
+def test_a_model_trained_on_perturbed_data_records_its_levels_and_held_out_cells_refuse_them(tmp_path, capsys):
+    from execution.stress import held_out_only, training_levels
+    from formats.errors import UserError
+    from sim.perturb import parse_spec
+
+    data = write_greeting_dataset(tmp_path / "data", seed=0)
+    header = json.loads((data / "dataset.json").read_text())
+    header["perturb"] = parse_spec("greeting", "all=1,latency=2").to_json()  # as tlfd generate --perturb writes it
+    (data / "dataset.json").write_text(json.dumps(header))
+    model = train_model("greeting", data, tmp_path / "model")
+    training = json.loads((model / "model.json").read_text())["training"]
+    assert training["perturb"] == header["perturb"]  # dataset.json's block, as it was
+    levels = training_levels(model)
+    assert levels["latency"] == 2 and levels["audio_noise"] == 1
+    # Inside the training range: refused in one line, before any rollout.
+    assert main(["evaluate", "greeting", "--stress", "--stress-held-out", "--model", str(model), "--out",
+                 str(tmp_path / "s"), "--stress-axes", "audio_noise", "--stress-levels", "1,2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cell audio_noise=1 lies inside the training range" in err[0]
+    assert not (tmp_path / "s").exists()
+    with pytest.raises(UserError, match="latency=2"):
+        held_out_only(["none", "latency=2"], levels, model)
+    with pytest.raises(UserError, match="all=2"):
+        held_out_only(["all=2"], levels, model)  # latency was trained at 2
+    held_out_only(["none", "audio_noise=2", "latency=3", "all=3"], levels, model)  # all unseen: accepted
