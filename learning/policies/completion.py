@@ -29,9 +29,10 @@ from formats.dataset import Episode
 from learning.perception.modeling_itr import clip_indices
 from learning.policies.maxent.fit import fit_maxent
 
-# The shares of a segment after which the synthetic failed attempts break off (a grasp that slips
-# comes early in a skill, a failure while pouring later).
-BROKEN_OFF = (0.15, 0.3, 0.45, 0.6)
+# The shares of a segment after which the synthetic failed attempts break off: every skill grasps in
+# its first third, where a grasp slips. Later shares would hold most of a skill's motion (the spoon
+# going round), and teach the check that the motion does not mean done.
+BROKEN_OFF = (0.1, 0.2, 0.3)
 IDLE_FRAMES = 10  # the "nothing done" clip: the second (at 10 fps) before a segment starts
 ENDS_SHARE = 8  # the clip's start and end: the first and last 1/8 of its frames
 

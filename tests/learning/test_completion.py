@@ -59,7 +59,7 @@ def test_the_check_learned_from_demonstrations_tells_done_from_not_done_on_an_un
             examples.setdefault(label, ([], []))[0].extend(done)
             examples[label][1].extend(undone)
     assert {label: (len(d), len(u)) for label, (d, u) in examples.items()} == {
-        label: (6, 6 * 5) for label in LABELS}  # a segment, four broken off, the idle second before it
+        label: (6, 6 * 4) for label in LABELS}  # a segment, three broken off, the idle second before it
     check = fit_completion(examples, LABELS, 2 * B)
     restored = CompletionCheck.from_dict(check.to_dict(), LABELS, 2 * B)
     _, rows = _episode(99, np.random.default_rng(7))
