@@ -90,10 +90,21 @@ def stress_table(out: str | Path) -> dict[str, Any]:
         cell = {"cell": name, "axis": axis, "level": int(level) if level else 0, "successes": successes,
                 "episodes": trials, "pc_success": 100.0 * successes / trials, "wilson_95": [low, high]}
         windows = info.get("aggregated", {}).get("windows")
-        if windows and info.get("observer") == "learned":  # the learned perception's reading of its windows
+        if windows and info.get("observer") == "learned" and _reads_windows(info.get("policy")):
             cell.update(windows=windows, window_accuracy=1.0 - info["aggregated"]["windows_misread"] / windows)
         cells.append(cell)
     return {"cells": sorted(cells, key=lambda c: (c["axis"] != "none", c["axis"] == "all", c["axis"], c["level"]))}
+
+
+def _reads_windows(policy_type: str | None) -> bool:
+    """Whether a policy decides from an observer's windows (whose misreadings a rollout counts); a
+    policy that watches the camera through its own features has none misread by construction."""
+    from learning.policies.factory import policy_class
+
+    try:
+        return policy_class(str(policy_type)).inputs == "windows"
+    except UserError:  # an eval_info of a policy this code does not know: no window accuracy
+        return False
 
 
 def _cell_text(cell: dict[str, Any] | None) -> str:

@@ -26,8 +26,10 @@ with the robot's actions. ``subtask_index`` is the index in ``meta/tlfd.json``'s
 one sub-task active at a frame, or -1 where none or several are.
 
 Depth (an episode's ``depth.npz``, uint16 millimetres) becomes the video feature
-``observation.images.depth`` (``video.is_depth_map`` true), encoded once by :class:`sim.video.VideoWriter`
-(deterministic x264, here at crf 0): each frame quantised to 8 bits over 0 to
+``observation.images.depth`` (``video.is_depth_map`` true), encoded once by the caller's
+``encode_video`` (``tlfd export`` passes :func:`sim.video.write_video`, deterministic x264, at crf
+0; ``formats`` encodes nothing itself, and without an encoder depth is only copied beside): each
+frame quantised to 8 bits over 0 to
 :data:`DEPTH_RANGE_MM` millimetres, :data:`DEPTH_STEP_MM` a level (``round(mm / 16)``, beyond the
 range 255), grey in all three channels. x264 at crf 0 is lossless in YUV, but RGB to limited-range
 YUV and back moves a level by up to one, so a decoded channel is within a level of ``round(mm / 16)``
@@ -49,6 +51,7 @@ import os
 import shutil
 from dataclasses import dataclass
 from fractions import Fraction
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -158,25 +161,29 @@ def depth_frames(path: Path):
             yield np.frombuffer(raw, dtype=dtype).reshape(shape[1:])
 
 
-def write_depth_video(source: Path, target: Path, fps: int) -> int:
+# What encodes the depth video: ``encode(path, frames, fps)`` writes the (H, W, 3) uint8 frames as an
+# MP4 at ``path`` (losslessly where it can); ``tlfd export`` passes sim.video.write_video at crf 0.
+VideoEncoder = Callable[[Path, Iterator[np.ndarray], int], Any]
+
+
+def write_depth_video(source: Path, target: Path, fps: int, encode: VideoEncoder) -> int:
     """Encode ``source`` (a ``depth.npz``) as the depth feature's video at ``target`` (see the module
     docstring); returns its frames."""
-    from sim.video import VideoWriter
+    count = 0
 
-    writer = None
-    try:
+    def frames() -> Iterator[np.ndarray]:
+        nonlocal count
         for frame in depth_frames(source):
-            if writer is None:
-                writer = VideoWriter(target, fps, frame.shape[1], frame.shape[0], crf=0)
-            writer.write(np.repeat(quantise_depth(frame)[:, :, None], 3, axis=2))
-    except BaseException:
-        if writer is not None:
-            writer.abort()
-        raise
-    if writer is None:
+            count += 1
+            yield np.repeat(quantise_depth(frame)[:, :, None], 3, axis=2)
+
+    try:
+        encode(target, frames(), fps)
+    except StopIteration:  # an encoder that takes the first frame of none
+        count = 0
+    if not count:
         raise DatasetError(f"{source}: holds no depth frames")
-    writer.close()
-    return writer.frames
+    return count
 
 
 def _subtask_index(segments: tuple[Segment, ...], labels: tuple[str, ...], frames: int) -> np.ndarray:
@@ -251,12 +258,13 @@ def video_file(episode: int) -> tuple[int, int]:
 
 
 def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None,
-                   overwrite: bool = False) -> ExportSummary:
+                   overwrite: bool = False, encode_video: VideoEncoder | None = None) -> ExportSummary:
     """Write the dataset at ``data`` as a LeRobot v3.0 dataset at ``out`` (see the module docstring).
 
     ``out`` is written into a temporary folder beside it and renamed when complete; an ``out`` that
     holds something is refused unless ``overwrite``. A dataset without per-frame states (version 2)
-    exports its video and sub-tasks only (:attr:`ExportSummary.states` false)."""
+    exports its video and sub-tasks only (:attr:`ExportSummary.states` false). ``encode_video``
+    encodes the depth feature's video (:data:`VideoEncoder`); without it, depth is only copied beside."""
     pa = _pyarrow()
     import pyarrow.parquet as pq
 
@@ -270,7 +278,8 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
     camera = header["cameras"][0] if header.get("cameras") else "camera"
     key = video_key(camera)
     # A video feature is in every episode or none: depth where every episode has it (else beside only).
-    depth = bool(dataset.episodes) and all(_depth_name(e.meta) for e in dataset.episodes) and key != DEPTH_KEY
+    depth = (encode_video is not None and bool(dataset.episodes)
+             and all(_depth_name(e.meta) for e in dataset.episodes) and key != DEPTH_KEY)
     keys = (key, DEPTH_KEY) if depth else (key,)
     tmp = _prepare_out(out, overwrite)
     try:
@@ -316,7 +325,7 @@ def export_lerobot(data: str | Path, out: str | Path, repo_id: str | None = None
             if depth:
                 target = tmp / VIDEO_PATH.format(video_key=DEPTH_KEY, chunk_index=chunk, file_index=file)
                 source = episode.path / _depth_name(episode.meta)
-                if write_depth_video(source, target, fps) != frames:
+                if write_depth_video(source, target, fps, encode_video) != frames:
                     raise DatasetError(f"{source}: depth frames differ from meta.json's {frames}")
             for kind, field, suffix in (("audio", "audio", ".wav"), ("depth", "depth", ".npz")):
                 name = episode.meta.get(field)

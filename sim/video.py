@@ -103,10 +103,11 @@ class VideoWriter:
             self.abort()
 
 
-def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: int) -> Path:
+def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: int, crf: int = 18) -> Path:
+    """Encode ``frames`` (H, W, 3 uint8; at least one) as an MP4 at ``path``; ``crf`` 0 is lossless in YUV."""
     frames = iter(frames)
     first = next(frames)
-    with VideoWriter(path, fps, first.shape[1], first.shape[0]) as writer:
+    with VideoWriter(path, fps, first.shape[1], first.shape[0], crf=crf) as writer:
         writer.write(first)
         for frame in frames:
             writer.write(frame)

@@ -49,9 +49,13 @@ def register(subparsers) -> None:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from formats.lerobot import export_lerobot
+    import functools
 
-    summary = export_lerobot(args.data, args.out, repo_id=args.repo_id, overwrite=args.overwrite)
+    from formats.lerobot import export_lerobot
+    from sim.video import write_video
+
+    summary = export_lerobot(args.data, args.out, repo_id=args.repo_id, overwrite=args.overwrite,
+                             encode_video=functools.partial(write_video, crf=0))
     if not summary.states:
         print(f"{args.data}: no per-frame states (a version 2 dataset): exported video and sub-tasks only")
     print(f"{summary.out}: a LeRobot v3.0 dataset of {summary.episodes} episodes, {summary.frames:,} frames "

@@ -3,6 +3,8 @@ for CI: benchmarks/lerobot_check.sh loads an export with LeRobotDataset and deco
 
 from __future__ import annotations
 
+import functools
+
 import json
 import shutil
 
@@ -122,8 +124,10 @@ def test_depth_is_a_video_feature_of_8_bit_levels_and_its_npz_comes_back_byte_fo
             for frame in np.round(ramp).astype(np.uint16):
                 writer.write(frame)
         write_json_atomic(folder / "meta.json", {**meta, "depth": "depth.npz"})
+    # Without an encoder (formats encodes nothing itself), depth is only copied beside.
+    assert export_lerobot(data, tmp_path / "plain").video_keys == ("observation.images.cam",)
     out = tmp_path / "lerobot"
-    summary = export_lerobot(data, out)
+    summary = export_lerobot(data, out, encode_video=functools.partial(write_video, crf=0))  # as tlfd export does
     assert summary.video_keys == ("observation.images.cam", "observation.images.depth")
     info, _, episodes = _check_export(data, out)  # both videos: a frame a row, timestamps
     feature = info["features"]["observation.images.depth"]
