@@ -25,7 +25,7 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     (with varied orders the next sub-task is the demonstrator's habit, not the task's rule)."""
     folder = Path(model_dir) / "features"
     model = FeatureModel.load(folder)
-    features, maxent, bc = load_policies(folder, model.labels)
+    features, maxent, bc, _ = load_policies(folder, model.labels, model.config.bottleneck)
     by_index = {e.index: e for e in episodes}
     test_ids = [i for i in model.record["split"]["test_episodes"] if i in by_index]
     if not test_ids:
