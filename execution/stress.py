@@ -107,7 +107,8 @@ def _reads_windows(policy_type: str | None) -> bool:
         return False
 
 
-def _cell_text(cell: dict[str, Any] | None) -> str:
+def cell_text(cell: dict[str, Any] | None) -> str:
+    """A cell as the tables print it: successes/episodes (pc_success; Wilson interval); empty for none."""
     if cell is None:
         return ""
     low, high = cell["wilson_95"]
@@ -123,10 +124,10 @@ def _markdown(table: dict[str, Any]) -> str:
     lines = [f"# Stress table: {table['task']}, {table['observer']} observer", "",
              f"Model `{table['model']}`; {table['episodes']} rollouts a cell, seed {table['seed']} (the same "
              "participants or placements in every cell). A cell: successes/rollouts (pc_success; Wilson 95% interval).",
-             "", f"Without perturbation: {_cell_text(plain) or 'not run'}.", "",
+             "", f"Without perturbation: {cell_text(plain) or 'not run'}.", "",
              "| axis | " + " | ".join(f"level {k}" for k in levels) + " |",
              "|---|" + "---|" * len(levels)]
-    lines += [f"| {axis} | " + " | ".join(_cell_text(by_level.get(k)) for k in levels) + " |"
+    lines += [f"| {axis} | " + " | ".join(cell_text(by_level.get(k)) for k in levels) + " |"
               for axis, by_level in rows.items()]
     return "\n".join(lines) + "\n"
 

@@ -8,11 +8,17 @@ from pathlib import Path
 from execution.commands.arguments import output_dir
 
 
-def register(subparsers) -> None:
-    export = subparsers.add_parser("export", help="write a dataset in another project's format",
-                                   description="Write a dataset in another project's format.")
-    formats = export.add_subparsers(dest="format", metavar="FORMAT", parser_class=type(export))
+def _format_command(subparsers, name: str, help: str, description: str):
+    """``tlfd NAME FORMAT ...``: a command whose sub-command names the other project's format."""
+    parser = subparsers.add_parser(name, help=help, description=description)
+    formats = parser.add_subparsers(dest="format", metavar="FORMAT", parser_class=type(parser))
     formats.required = True
+    return formats
+
+
+def register(subparsers) -> None:
+    formats = _format_command(subparsers, "export", "write a dataset in another project's format",
+                              "Write a dataset in another project's format.")
     sub = formats.add_parser(
         "lerobot", help="a LeRobot v3.0 dataset: video, robot states and actions, SARM sub-task columns",
         description="Write DATA as a LeRobot v3.0 dataset at OUT: the camera as a video feature (each "
@@ -29,10 +35,8 @@ def register(subparsers) -> None:
     sub.add_argument("--overwrite", action="store_true", help="replace a LeRobot dataset already at OUT")
     sub.set_defaults(func=run_export)
 
-    imports = subparsers.add_parser("import", help="read a dataset of another project's format",
-                                    description="Read a dataset of another project's format into ours.")
-    formats = imports.add_subparsers(dest="format", metavar="FORMAT", parser_class=type(imports))
-    formats.required = True
+    formats = _format_command(subparsers, "import", "read a dataset of another project's format",
+                              "Read a dataset of another project's format into ours.")
     sub = formats.add_parser(
         "lerobot", help="a LeRobot v3.0 dataset whose episodes carry SARM sub-task columns",
         description="Write the LeRobot v3.0 dataset IN, whose episodes carry SARM sub-task columns "

@@ -35,10 +35,12 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from execution.reproduce.stages import Stage, StageContext, StageRecord
+from execution.stress import cell_text
 from formats.errors import UserError
 
 TRAININGS = ("level0", "all1")
@@ -247,11 +249,6 @@ def _records(records: dict[str, StageRecord]) -> list[tuple[StageRecord, str, st
             if name in records]
 
 
-def _cell_text(cell: dict[str, Any]) -> str:
-    low, high = cell["wilson_95"]
-    return f"{cell['successes']}/{cell['episodes']} ({cell['pc_success']:.0f}%; {low:.0f}-{high:.0f})"
-
-
 def stress_figures(records: dict[str, StageRecord], figure: Any) -> list[dict[str, Any]]:
     """One figure for each stage's unperturbed cell and each ``all=K`` cell (the whole table is in
     REPORT.md): ``pc_success`` as a fraction, its count and Wilson interval in the text."""
@@ -263,9 +260,28 @@ def stress_figures(records: dict[str, StageRecord], figure: Any) -> list[dict[st
             where = "no perturbation" if cell["axis"] == "none" else cell["cell"]
             figures.append(figure(f"stress.{task}.{method}.{training}.{cell['cell']}", "stress", record,
                                   f"{task}, {METHOD_TEXT[(task, method)]}, {TRAINING_TEXT[training]}: "
-                                  f"closed loop at {where}", cell["pc_success"] / 100, _cell_text(cell),
+                                  f"closed loop at {where}", cell["pc_success"] / 100, cell_text(cell),
                                   data=f"stress/cells/{cell['cell']}/eval_info.json"))
     return figures
+
+
+def _cell_table(title: str, intro: str, task: str, rows: list[tuple[StageRecord, str, str]], cells: list[str],
+                text: Callable[[dict[str, Any] | None], str]) -> list[str]:
+    """One table of REPORT.md: a row per method x training, a column per cell, ``text`` of each
+    cell (``None`` where the row has no such cell)."""
+    lines = [f"### {task}: {title}", "", intro, "",
+             "| method | training | " + " | ".join(cells) + " |", "|---|---|" + "---|" * len(cells)]
+    for record, method, training in rows:
+        by_cell = {c["cell"]: c for c in record.results["cells"]}
+        lines.append(f"| {METHOD_TEXT[(task, method)]} | {TRAINING_TEXT[training]} | "
+                     + " | ".join(text(by_cell.get(c)) for c in cells) + " |")
+    return lines + [""]
+
+
+def _window_text(cell: dict[str, Any] | None) -> str:
+    if cell is None or "window_accuracy" not in cell:
+        return ""
+    return f"{100 * cell['window_accuracy']:.1f}% ({cell['windows']})"
 
 
 def stress_tables(records: dict[str, StageRecord]) -> list[str]:
@@ -277,28 +293,17 @@ def stress_tables(records: dict[str, StageRecord]) -> list[str]:
         if not rows:
             continue
         cells = list(dict.fromkeys(c["cell"] for r, _, _ in rows for c in r.results["cells"]))
-        lines += [f"### {task}: closed-loop successes a cell", "",
-                  "A cell: successes/rollouts (pc_success; Wilson 95% interval); every cell of a row on the same "
-                  "participants or placements. Levels 2 and 3 lie outside every training range.", "",
-                  "| method | training | " + " | ".join(cells) + " |", "|---|---|" + "---|" * len(cells)]
-        for record, method, training in rows:
-            by_cell = {c["cell"]: c for c in record.results["cells"]}
-            lines.append(f"| {METHOD_TEXT[(task, method)]} | {TRAINING_TEXT[training]} | "
-                         + " | ".join(_cell_text(by_cell[c]) if c in by_cell else "not run" for c in cells) + " |")
-        lines.append("")
-        seeing = [(r, m, t) for r, m, t in rows if any("window_accuracy" in c for c in r.results["cells"])
-                  and m in ("itbn", "reactive")]
+        lines += _cell_table("closed-loop successes a cell",
+                             "A cell: successes/rollouts (pc_success; Wilson 95% interval); every cell of a row on "
+                             "the same participants or placements. Levels 2 and 3 lie outside every training range.",
+                             task, rows, cells, lambda cell: cell_text(cell) if cell is not None else "not run")
+        # Only a policy that reads a learned observer's windows has their accuracy (execution.stress).
+        seeing = [(r, m, t) for r, m, t in rows if any("window_accuracy" in c for c in r.results["cells"])]
         if seeing:
-            lines += [f"### {task}: windows read right by the learned perception, a cell", "",
-                      "The share of the rollouts' observation windows whose fused class was the true one, beside "
-                      "the closed loop above: how much of a cell's drop the perception explains.", "",
-                      "| method | training | " + " | ".join(cells) + " |", "|---|---|" + "---|" * len(cells)]
-            for record, method, training in seeing:
-                by_cell = {c["cell"]: c for c in record.results["cells"]}
-                lines.append(f"| {METHOD_TEXT[(task, method)]} | {TRAINING_TEXT[training]} | " + " | ".join(
-                    f"{100 * by_cell[c]['window_accuracy']:.1f}% ({by_cell[c]['windows']})"
-                    if c in by_cell and "window_accuracy" in by_cell[c] else "" for c in cells) + " |")
-            lines.append("")
+            lines += _cell_table("windows read right by the learned perception, a cell",
+                                 "The share of the rollouts' observation windows whose fused class was the true one, "
+                                 "beside the closed loop above: how much of a cell's drop the perception explains.",
+                                 task, seeing, cells, _window_text)
     return lines
 
 
