@@ -60,13 +60,17 @@ FULL: dict[str, dict[str, Any]] = {
     "tea_canonical_model": {"features": {}, "maxent": {}},
     "tea_canonical_experiments": {"draws": 5},
     "tea_gti": {"features": {}, "gti": {}},
-    "tea_canonical_rollout": {"episodes": 10, "time_limit_s": 300.0},
+    # The tea closed loops: 100 of them were 1,656 s of the 168-minute run (issue 34). Counts that
+    # still separate the rates the section compares (Wilson intervals, in the report): 30 for the
+    # main loop (99/100 before; 30 of 30 bounds the rate above 88.6%), 12 for each stress, 6 for
+    # the canonical loop (which performs one order).
+    "tea_canonical_rollout": {"episodes": 6, "time_limit_s": 300.0},
     "tea_data": {"episodes": 48, "demonstrators": 4, "width": 112, "height": 112, "subtasks": 7},
     "tea_model": {"features": {}, "maxent": {}},
     "tea_experiments": {"draws": 5},
-    "tea_rollout": {"episodes": 100, "time_limit_s": 300.0},
-    "tea_rollout_frame_drop": {"episodes": 20, "frame_drop": 0.2, "time_limit_s": 300.0},
-    "tea_rollout_grasp_slip": {"episodes": 20, "grasp_slip": 0.1, "time_limit_s": 300.0},
+    "tea_rollout": {"episodes": 30, "time_limit_s": 300.0},
+    "tea_rollout_frame_drop": {"episodes": 12, "frame_drop": 0.2, "time_limit_s": 300.0},
+    "tea_rollout_grasp_slip": {"episodes": 12, "grasp_slip": 0.1, "time_limit_s": 300.0},
     "tea_itbn": {"itbn": {}},
     "greeting_itbn": {"itbn": {}},
     "speed_generation": {"greeting_episodes": 4, "tea_episodes": 1, "raw_seconds": 3.0},

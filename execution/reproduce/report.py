@@ -348,7 +348,8 @@ def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: 
         "code_version": code.version,
         "counts": counts, "changed_counts": changed, "machine": machine(), "wall_s": wall_s,
         "stages_run": list(ran),
-        "stages": {name: {"section": r.section, "key": r.key, "wall_s": r.wall_s, "command": r.command,
+        "stages": {name: {"section": r.section, "key": r.key, "wall_s": r.wall_s, "cpu_s": r.cpu_s,
+                          "peak_rss_mb": r.peak_rss_mb, "command": r.command,
                           "config": r.config, "seed": r.seed,
                           "code": code.stage_version(runs[name]) if name in runs else None,
                           "code_files": stage_files.get(name, [])} for name, r in records.items()},
@@ -429,7 +430,7 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
                   "hyper-parameters included, is in its `stage.json`) and data:", ""]
         for name in used:
             record = records[name]
-            lines.append(f"- `{name}` ({record.wall_s:.1f} s): `{by_stage[name].command}`; data "
+            lines.append(f"- `{name}` ({_usage_text(record)}): `{by_stage[name].command}`; data "
                          f"`stages/{name}/`")
         wired = [item["figure"] for item in results["not_wired"] if item["section"] == section]
         if wired:
@@ -438,6 +439,18 @@ def write_report(out: Path, results: dict[str, Any], stages: Sequence[Stage], re
     if plots:
         lines += ["## Plots", ""] + [f"![{p}](plots/{p})" for p in plots] + [""]
     return write_text_atomic(out / "REPORT.md", "\n".join(lines))
+
+
+def _usage_text(record: StageRecord) -> str:
+    """A stage's wall time, and where its stage.json keeps them, its CPU time (the share of the
+    machine's cores it kept busy) and the peak memory of its process tree."""
+    text = f"{record.wall_s:.1f} s"
+    if record.cpu_s is not None and record.wall_s > 0:
+        cores = os.cpu_count() or 1
+        text += f", CPU {record.cpu_s:.0f} s ({record.cpu_s / (record.wall_s * cores):.0%} of {cores} cores)"
+    if record.peak_rss_mb is not None:
+        text += f", peak memory {record.peak_rss_mb / 1024:.1f} GB"
+    return text
 
 
 # ---------------------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from typing import Any
 from tqdm import tqdm
 
 from execution.reproduce.code import CodeSnapshot, snapshot
+from execution.reproduce.usage import measure_usage
 from formats.atomic import write_json_atomic
 from formats.errors import UserError
 from parallel.executors import Executor, LocalExecutor
@@ -75,6 +76,10 @@ class StageRecord:
     config: dict[str, Any]
     seed: int
     ran: bool = field(default=False, compare=False)
+    # CPU seconds (this process and its reaped workers) and the process tree's peak resident memory
+    # while it ran (:mod:`execution.reproduce.usage`); None in a stage.json written before they were kept.
+    cpu_s: float | None = field(default=None, compare=False)
+    peak_rss_mb: float | None = field(default=None, compare=False)
 
 
 def stage_key(stage: Stage, code: str, upstream_keys: dict[str, str]) -> str:
@@ -149,13 +154,14 @@ def run_stages(stages: Sequence[Stage], out: Path, executor: Executor | None = N
             context = StageContext(stage.name, folder, stage.config, stage.seed, executor,
                                    {u: records[u] for u in stage.upstream}, report)
             began = time.perf_counter()
-            results = stage.run(context)
+            with measure_usage() as usage:
+                results = stage.run(context)
             wall = time.perf_counter() - began
             record = {"format": STAGE_FORMAT, "version": STAGE_VERSION, "name": stage.name,
                       "section": stage.section, "key": keys[stage.name],
                       "code_version": code.stage_version(stage.run),
                       "config": stage.config, "seed": stage.seed, "upstream": list(stage.upstream),
-                      "command": stage.command, "wall_s": wall, "finished_at": time.strftime("%Y-%m-%dT%H:%M:%SZ",
+                      "command": stage.command, "wall_s": wall, **usage.to_dict(), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                                             time.gmtime()),
                       "results": results}
             write_json_atomic(folder / STAGE_FILE, record)
@@ -169,7 +175,7 @@ def run_stages(stages: Sequence[Stage], out: Path, executor: Executor | None = N
 
 def _record(stage: Stage, folder: Path, record: dict[str, Any], ran: bool) -> StageRecord:
     return StageRecord(stage.name, stage.section, record["key"], folder, record["results"], float(record["wall_s"]),
-                       stage.command, stage.config, stage.seed, ran)
+                       stage.command, stage.config, stage.seed, ran, record.get("cpu_s"), record.get("peak_rss_mb"))
 
 
 def check_config_overrides(overrides: Any, defaults: dict[str, dict[str, Any]], source: str) -> None:

@@ -48,13 +48,48 @@ def gray_square(frame: np.ndarray, size: int) -> np.ndarray:
     return cv2.resize(gray, (size, size), interpolation=cv2.INTER_AREA)
 
 
-def window_flow(frames: np.ndarray, size: int) -> np.ndarray:
-    """Dense optical flow between consecutive frames: ``(len(frames) - 1, 2, size, size)`` float32."""
+def _pair_flow(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     import cv2
 
+    return cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 2, 9, 3, 5, 1.1, 0)
+
+
+class FlowCache:
+    """The flows of the last ``pairs`` frame pairs, keyed by the two grayscale images' bytes.
+
+    Live windows overlap (20 frames, a stride of 7: each pair is in about three windows), and
+    Farneback's flow depends on the two images only, so a pair seen before gives the same flow
+    without computing it again: the answer is the same, byte for byte, with or without the cache."""
+
+    def __init__(self, pairs: int = 64):
+        self.pairs = pairs
+        self._flows: dict[tuple[bytes, bytes], np.ndarray] = {}
+        self.hits = self.misses = 0
+
+    def flow(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        import hashlib
+
+        key = (hashlib.blake2b(a.tobytes(), digest_size=16).digest(),
+               hashlib.blake2b(b.tobytes(), digest_size=16).digest())
+        found = self._flows.pop(key, None)
+        if found is None:
+            self.misses += 1
+            found = _pair_flow(a, b)
+        else:
+            self.hits += 1
+        self._flows[key] = found  # the newest last: the oldest goes first
+        while len(self._flows) > self.pairs:
+            del self._flows[next(iter(self._flows))]
+        return found
+
+
+def window_flow(frames: np.ndarray, size: int, cache: FlowCache | None = None) -> np.ndarray:
+    """Dense optical flow between consecutive frames: ``(len(frames) - 1, 2, size, size)`` float32.
+
+    ``cache`` (a :class:`FlowCache`) reuses the flows of pairs met in earlier windows."""
     grays = [gray_square(frame, size) for frame in frames]
-    flows = [cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 2, 9, 3, 5, 1.1, 0)
-             for a, b in zip(grays, grays[1:])]
+    pair = cache.flow if cache is not None else _pair_flow
+    flows = [pair(a, b) for a, b in zip(grays, grays[1:])]
     if not flows:
         return np.zeros((0, 2, size, size), np.float32)
     return np.stack(flows).transpose(0, 3, 1, 2).astype(np.float32)

@@ -29,7 +29,7 @@ from formats.errors import DatasetError, ModelError
 from formats.jsonfile import read_json_object
 from learning.demonstrations import Episode
 from learning.perception.configuration_srl import SrlConfig
-from learning.perception.features import window_flow, window_spectrogram
+from learning.perception.features import FlowCache, window_flow, window_spectrogram
 from learning.observations import OBSERVATION_CLASSES
 from learning.perception.labels import window_class
 from learning.perception.observer import Observer
@@ -147,6 +147,7 @@ class SrlPerception:
         self.normalisation, self.fusion, self.metrics = normalisation, fusion, metrics
         self.video.eval()
         self.audio.eval()
+        self.flows = FlowCache()  # live windows overlap: each frame pair's flow is computed once
 
     # -- classifying -----------------------------------------------------------------------------
     def probabilities(self, flow: np.ndarray, spectrogram: np.ndarray, batch: int = 64) -> tuple[np.ndarray, np.ndarray]:
@@ -176,7 +177,7 @@ class SrlPerception:
         frames = window.frames
         if len(frames) < 2:
             raise ValueError("learned perception needs the camera's frames: roll out with rendering")
-        flow = window_flow(frames, spec.size)[None]
+        flow = window_flow(frames, spec.size, self.flows)[None]
         audio = window.audio if window.audio is not None else np.zeros(0, np.float32)
         spectrogram = window_spectrogram(audio, len(frames), spec)[None, :, None]
         video, sound = self.probabilities(flow, spectrogram)

@@ -133,6 +133,12 @@ def test_only_speed_writes_a_report_with_the_section_and_no_placeholder(speed_ru
         assert math.isfinite(figure["ours"]) and math.isfinite(figure["raw_limit"]) and figure["raw_limit"] > 0
         assert figure["ours_text"] in report
     assert results["sections"] == {"speed": {"paper": "Speed (this stack)", "complete": True}}
+    # Each stage's CPU time and its process tree's peak memory, in run.json and in the stage list.
+    run = json.loads((out / "run.json").read_text())
+    generation = run["stages"]["speed_generation"]
+    assert generation["cpu_s"] > 0.5 and 50 < generation["peak_rss_mb"] < 24 * 1024, generation
+    assert re.search(r"`speed_generation` \([\d.]+ s, CPU \d+ s \(\d+% of \d+ cores\), peak memory [\d.]+ GB\)",
+                     report), report
 
 
 def test_a_rerun_of_real_stages_runs_nothing(speed_run):
