@@ -40,7 +40,7 @@ def output_dir(text: str) -> Path:
     return path
 
 
-def add_executor_arguments(parser: argparse.ArgumentParser, outcome: str, jobs: str = "episodes") -> None:
+def add_executor_arguments(parser: argparse.ArgumentParser, outcome: str, jobs: str = "the episodes") -> None:
     """``--workers``, ``--executor`` and ``--address``: where a command's ``jobs`` (episodes, folds,
     cells) run (read back with :func:`executor_from`); ``outcome`` names what stays the same
     whatever runs them."""
@@ -48,7 +48,7 @@ def add_executor_arguments(parser: argparse.ArgumentParser, outcome: str, jobs: 
                         help=f"{jobs} run at once; {outcome} the same for any number "
                              "(default 1; with --executor ray, this machine's cores)")
     parser.add_argument("--executor", choices=tuple(EXECUTORS), default="local",
-                        help=f"where the {jobs} run: local processes, or Ray tasks on this machine or on a "
+                        help=f"where {jobs} run: local processes, or Ray tasks on this machine or on a "
                              "cluster (pip install 'temporal-lfd[ray]') (default local)")
     parser.add_argument("--address", metavar="ADDR", default=None,
                         help="with --executor ray: an existing Ray cluster (ray://HEAD:10001, or HEAD:6379 from "
