@@ -112,7 +112,14 @@ def test_a_killed_two_worker_run_leaves_no_process_and_a_rerun_completes_it(tmp_
     try:
         # The lock holder writes its pid into the lock file (probing with flock could steal the lock).
         _wait(lambda: (out / ".lock").exists() and (out / ".lock").read_text() == f"{run.pid}\n", "taking the lock", run)
-        second = subprocess.run(_argv(out, 1), capture_output=True, text=True, timeout=120)
+        # The run is stopped while the second asks, so that it cannot finish and free the folder
+        # first: on a loaded machine the second process took longer to start than the run's six
+        # episodes took to make. A stopped process keeps its lock.
+        os.killpg(run.pid, signal.SIGSTOP)
+        try:
+            second = subprocess.run(_argv(out, 1), capture_output=True, text=True, timeout=120)
+        finally:
+            os.killpg(run.pid, signal.SIGCONT)
         assert second.returncode == 2 and second.stderr.splitlines() == [
             f"tlfd: error: {out}: another run (process {run.pid}) is writing into this folder; "
             "wait for it to end or choose another folder"]
