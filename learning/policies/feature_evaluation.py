@@ -15,7 +15,7 @@ from formats.dataset import Episode
 from formats.errors import DatasetError
 from learning.demonstrations import load_dataset
 from learning.perception.modeling_itr import FeatureModel
-from learning.policies.feature_policy import load_policies
+from learning.policies.feature_policy import POLICIES_FILE, load_policies
 from learning.policies.feature_state import all_decisions, allowed_choices, demonstrated_precedence
 
 
@@ -25,7 +25,13 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     (with varied orders the next sub-task is the demonstrator's habit, not the task's rule)."""
     folder = Path(model_dir) / "features"
     model = FeatureModel.load(folder)
-    features, maxent, bc, _ = load_policies(folder, model.labels, model.config.bottleneck)
+    # A GTI-like model's features folder holds the encoder it trained on, not the feature policies
+    # (those are fitted by `tlfd train tea --features` with the maxent or bc policy): it is scored alone.
+    gti_only = (Path(model_dir) / "gti.pt").is_file() and not (folder / POLICIES_FILE).exists()
+    features, scorers = [], {}
+    if not gti_only:
+        features, maxent, bc, _ = load_policies(folder, model.labels, model.config.bottleneck)
+        scorers = {"maxent": maxent, "bc": bc}
     by_index = {e.index: e for e in episodes}
     test_ids = [i for i in model.record["split"]["test_episodes"] if i in by_index]
     if not test_ids:
@@ -33,7 +39,7 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
                            f"({', '.join(model.record['split']['test'])}); evaluate on the dataset it was trained on")
     decisions = all_decisions(model, [by_index[i] for i in test_ids], frame_loss, progress=True)
     chosen = {name: policy.probabilities(decisions.states(features)).argmax(axis=1)
-              for name, policy in (("maxent", maxent), ("bc", bc))}
+              for name, policy in scorers.items()}
     train_ids = set(model.record["split"]["train_episodes"])
     before = demonstrated_precedence([e for e in episodes if e.index in train_ids], model.labels)
     allowed = allowed_choices(decisions, before)
