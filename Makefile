@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(BIN)/tlfd demo --out out/demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/render_rate.py
