@@ -71,9 +71,9 @@ def reproduce(out: str | Path, quick: bool = False, only: Sequence[str] | None =
         # Each stage's wall and CPU seconds and peak memory (when it ran, in this call or an earlier one).
         usage = {n: {"wall_s": round(r.wall_s, 1), "cpu_s": r.cpu_s, "peak_rss_mb": r.peak_rss_mb}
                  for n, r in records.items()}
-        write_json_atomic(out / "run.json", {"ran": ran, "cached": [n for n, r in records.items() if not r.ran],
-                                             "wall_s": round(time.perf_counter() - began, 1), "stages": usage})
         wall = time.perf_counter() - began
+        write_json_atomic(out / "run.json", {"ran": ran, "cached": [n for n, r in records.items() if not r.ran],
+                                             "wall_s": round(wall, 1), "stages": usage})
         shown = with_upstream(stages, [s.name for s in stages if s.section in reported])
         records = {s.name: records[s.name] for s in shown if s.name in records}
         changed = changed_counts({s.name: configs[s.name] for s in shown})

@@ -37,10 +37,14 @@ def _tree_rss() -> int:
 
     me = psutil.Process()
     total = me.memory_info().rss
-    for child in me.children(recursive=True):
+    try:
+        children = me.children(recursive=True)
+    except psutil.Error:  # the tree changed while it was walked; the next sample reads it again
+        return total
+    for child in children:
         try:
             total += child.memory_info().rss
-        except (psutil.NoSuchProcess, psutil.AccessDenied):
+        except psutil.Error:  # a worker that ended between the walk and the read
             pass
     return total
 
@@ -56,10 +60,7 @@ class measure_usage:
 
     def _sample(self) -> None:
         while True:
-            try:
-                self._peak = max(self._peak, _tree_rss())
-            except Exception:  # a process that ends mid-read; the next sample reads again
-                pass
+            self._peak = max(self._peak, _tree_rss())
             if self._stop.wait(self.interval_s):
                 return
 
@@ -72,9 +73,6 @@ class measure_usage:
     def __exit__(self, *exc: Any) -> None:
         self._stop.set()
         self._thread.join()
-        try:
-            self._peak = max(self._peak, _tree_rss())
-        except Exception:
-            pass
+        self._peak = max(self._peak, _tree_rss())
         self.usage.cpu_s = _cpu() - self._began
         self.usage.peak_rss_mb = self._peak / 2**20
