@@ -18,6 +18,7 @@ torchaudio: neither is a dependency, and scipy's STFT does the rest.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -67,8 +68,6 @@ class FlowCache:
         self.hits = self.misses = 0
 
     def flow(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        import hashlib
-
         key = (hashlib.blake2b(a.tobytes(), digest_size=16).digest(),
                hashlib.blake2b(b.tobytes(), digest_size=16).digest())
         found = self._flows.pop(key, None)

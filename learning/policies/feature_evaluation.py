@@ -27,7 +27,8 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     model = FeatureModel.load(folder)
     # A GTI-like model's features folder holds the encoder it trained on, not the feature policies
     # (those are fitted by `tlfd train tea --features` with the maxent or bc policy): it is scored alone.
-    gti_only = (Path(model_dir) / "gti.pt").is_file() and not (folder / POLICIES_FILE).exists()
+    has_gti = (Path(model_dir) / "gti.pt").is_file()
+    gti_only = has_gti and not (folder / POLICIES_FILE).exists()
     features, scorers = [], {}
     if not gti_only:
         features, maxent, bc, _ = load_policies(folder, model.labels, model.config.bottleneck)
@@ -44,7 +45,7 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     before = demonstrated_precedence([e for e in episodes if e.index in train_ids], model.labels)
     allowed = allowed_choices(decisions, before)
     rows = np.arange(len(decisions))
-    if (Path(model_dir) / "gti.pt").is_file():  # a GTI-like baseline's model: its choices on the same decisions
+    if has_gti:  # a GTI-like baseline's model: its choices on the same decisions
         from learning.policies.gti.modeling_gti import GtiPolicy, gti_choices
 
         gti = GtiPolicy.from_pretrained(Path(model_dir))
