@@ -35,9 +35,12 @@ own scores (F1@50, MoF) come with it. A cell is named ``<S>-<N>-<policy>`` with 
 ``<S>-<N>-<policy>-<labels>`` otherwise.
 
 **Failures.** For each failed rollout the table says which sub-task was left undone and why:
-``skipped`` (the policy never chose it: it judged the sub-task done, or ended the task first),
-``failed`` (its skill failed and it was not done again), or ``no effect`` (the skill ran to its end
-and the effect was not reached). Issue 39's goal is no ``skipped``.
+``skipped`` (the policy never chose it and ended the task: it chose a terminal sub-task, as the
+model's ``terminal`` list names them, with this one undone), ``not reached`` (never chosen, and the
+episode's time limit came before the policy ended the task: it was busy elsewhere, for instance
+choosing one sub-task again and again), ``failed`` (its skill failed and it was not done again), or
+``no effect`` (the skill ran to its end and the effect was not reached). Issue 39's goal is no
+``skipped``: no sub-task judged done that was not.
 
 A rerun into the same ``DIR`` resumes: each finished cell is kept (generation and rollouts resume
 episode by episode, a model is kept once its ``model.json`` is written) and only what is missing
@@ -189,22 +192,29 @@ def _rolled_out(folder: Path, episodes: int, seed: int) -> bool:
 
 
 def _merge_timings(out: Path, timings: dict[str, float]) -> None:
+    """Add this invocation's step times to ``timings.json``; a step already there keeps its time (a
+    rerun's ``tlfd generate`` into a finished dataset returns at once, and that is not its cost)."""
     path = out / "timings.json"
     known = json.loads(path.read_text()) if path.is_file() else {}
-    known.update({k: round(v, 1) for k, v in timings.items()})
+    known.update({k: round(v, 1) for k, v in timings.items() if k not in known})
     write_json_atomic(path, known)
 
 
-def undone(episode: dict[str, Any]) -> list[dict[str, str]]:
-    """Each sub-task a failed rollout left undone, and why (see the module docstring)."""
+def undone(episode: dict[str, Any], terminal: Sequence[str]) -> list[dict[str, str]]:
+    """Each sub-task a failed rollout left undone, and why (see the module docstring); ``terminal``
+    names the sub-tasks that end the task (the model's ``terminal`` list)."""
     state = episode.get("task_state") or {}
     failed_skills = {name for name, _ in episode.get("failed_skills", [])}
     chosen = set(episode.get("actions", []))
+    ended = bool(chosen & set(terminal))
     reasons = []
     for subtask, reached in state.items():
         if reached:
             continue
-        why = "skipped" if subtask not in chosen else "failed" if subtask in failed_skills else "no effect"
+        if subtask not in chosen:
+            why = "skipped" if ended else "not reached"
+        else:
+            why = "failed" if subtask in failed_skills else "no effect"
         reasons.append({"subtask": subtask, "why": why})
     return reasons
 
@@ -223,7 +233,8 @@ def summarise(out: Path, data_seeds: Sequence[int], rollout_seeds: Sequence[int]
                 continue
             episodes = read_json_object(path, UserError)["per_episode"]
             successes = sum(1 for e in episodes if e["success"])
-            training = read_json_object(out / "models" / name / "model.json", UserError).get("training", {})
+            model = read_json_object(out / "models" / name / "model.json", UserError)
+            training, terminal = model.get("training", {}), model.get("terminal", [])
             cells.append({
                 "data_seed": seed, "rollout_seed": rollout_seed, "demonstrations": n, "policy": policy,
                 "labels": label, "segment_scores": _segment_scores(segments_dir(out, seed, n, label)),
@@ -231,7 +242,7 @@ def summarise(out: Path, data_seeds: Sequence[int], rollout_seeds: Sequence[int]
                 "pc_success": 100.0 * successes / len(episodes), "wilson95": wilson(successes, len(episodes)),
                 "trained_on": _trained_on(training),
                 "failed_skills": sum(len(e.get("failed_skills", [])) for e in episodes),
-                "failures": [{"episode": e["episode_ix"], "actions": e["actions"], "undone": undone(e)}
+                "failures": [{"episode": e["episode_ix"], "actions": e["actions"], "undone": undone(e, terminal)}
                              for e in episodes if not e["success"]],
             })
     rows = []
@@ -244,8 +255,8 @@ def summarise(out: Path, data_seeds: Sequence[int], rollout_seeds: Sequence[int]
         rows.append({"policy": policy, "labels": label, "demonstrations": n, "seeds": len(mine),
                      "mean": sum(rates) / len(rates), "min": min(rates), "max": max(rates),
                      "pooled": [s, t], "pooled_wilson95": wilson(s, t),
-                     "skipped": sum(1 for c in mine for f in c["failures"] for u in f["undone"]
-                                    if u["why"] == "skipped")})
+                     **{key: sum(1 for c in mine for f in c["failures"] for u in f["undone"] if u["why"] == why)
+                        for key, why in (("skipped", "skipped"), ("not_reached", "not reached"))}})
     return {"format": "tlfd-tea-seeds", "version": 1, "task": "tea", "data_seeds": list(data_seeds),
             "rollout_seeds": list(rollout_seeds), "demonstrations": sorted(demonstrations),
             "policies": list(policies), "labels": list(labels), "cells": cells, "rows": rows}
@@ -288,8 +299,8 @@ def table(summary: dict[str, Any]) -> str:
              + " (the rollouts' placements are not the demonstrations'). Labels: `exact` is the simulator's; "
              "the others are what `tlfd segment` found.", "",
              "| labels | policy | demonstrations | " + " | ".join(f"seed {s}" for s in seeds)
-             + " | mean (range) | pooled | undone, skipped |",
-             "|---|---|---|" + "---|" * len(seeds) + "---|---|---|"]
+             + " | mean (range) | pooled | undone: skipped | undone: not reached |",
+             "|---|---|---|" + "---|" * len(seeds) + "---|---|---|---|"]
     for row in summary["rows"]:
         cells = []
         for s in seeds:
@@ -300,7 +311,7 @@ def table(summary: dict[str, Any]) -> str:
         lo, hi = row["pooled_wilson95"]
         lines.append(f"| {row['labels']} | {row['policy']} | {row['demonstrations']} | " + " | ".join(cells)
                      + f" | {row['mean']:.1f}% ({row['min']:.1f}-{row['max']:.1f}) | {ps}/{pt} ({lo:.1f}-{hi:.1f}%)"
-                     + f" | {row['skipped']} |")
+                     + f" | {row['skipped']} | {row.get('not_reached', 0)} |")
     scored = {(c["labels"], c["demonstrations"], c["data_seed"]): c["segment_scores"] for c in summary["cells"]
               if c["segment_scores"]}
     if scored:

@@ -42,9 +42,18 @@ def _episode(ix, success, actions, state, failed=()):
 
 def test_a_failed_rollout_says_which_sub_task_was_undone_and_why():
     state = {"turn_on_oven": True, "add_teabag": False, "stir": False, "add_sugar": False}
-    episode = _episode(0, False, ["turn_on_oven", "stir", "add_sugar"], state, failed=["stir"])
-    assert undone(episode) == [{"subtask": "add_teabag", "why": "skipped"}, {"subtask": "stir", "why": "failed"},
-                               {"subtask": "add_sugar", "why": "no effect"}]
+    episode = _episode(0, False, ["turn_on_oven", "stir", "add_sugar", "turn_off_oven"], state, failed=["stir"])
+    assert undone(episode, ["turn_off_oven"]) == [{"subtask": "add_teabag", "why": "skipped"},
+                                                  {"subtask": "stir", "why": "failed"},
+                                                  {"subtask": "add_sugar", "why": "no effect"}]
+
+
+def test_a_sub_task_never_chosen_before_the_time_limit_is_not_counted_as_judged_done():
+    # The label-free cell's failures: turn_on_oven chosen again and again until the time ran out.
+    state = {"turn_on_oven": True, "add_water": False, "turn_off_oven": False}
+    episode = _episode(0, False, ["turn_on_oven"] * 23, state)
+    assert undone(episode, ["turn_off_oven"]) == [{"subtask": "add_water", "why": "not reached"},
+                                                  {"subtask": "turn_off_oven", "why": "not reached"}]
 
 
 def test_the_summary_pools_seeds_and_counts_skipped_sub_tasks(tmp_path):
@@ -57,10 +66,12 @@ def test_the_summary_pools_seeds_and_counts_skipped_sub_tasks(tmp_path):
         (cell / "eval_info.json").write_text(json.dumps({"per_episode": episodes}))
         model = tmp_path / "models" / f"{seed}-12-maxent"
         model.mkdir(parents=True)
-        (model / "model.json").write_text(json.dumps({"training": {"split": {"train_episodes": [0, 1, 2]}}}))
+        (model / "model.json").write_text(json.dumps({"terminal": ["a"],
+                                                      "training": {"split": {"train_episodes": [0, 1, 2]}}}))
     summary = summarise(tmp_path, [5, 7], [6, 8], [12, 24], ["maxent"])
     (row,) = summary["rows"]
     assert row["pooled"] == [5, 6] and row["seeds"] == 2 and row["skipped"] == 1
+    assert row["not_reached"] == 0
     assert abs(row["mean"] - 100.0 * (2 / 3 + 1) / 2) < 1e-9 and row["min"] < row["max"] == 100.0
     assert summary["cells"][0]["trained_on"] == 3
     text = table(summary)
@@ -106,3 +117,11 @@ def test_a_choice_repeated_is_written_once_with_its_count():
     from execution.reproduce.seeds import _runs
 
     assert _runs(["a", "b", "b", "b", "c", "a"]) == "a -> b x3 -> c -> a"
+
+
+def test_a_rerun_keeps_each_steps_first_time(tmp_path):
+    from execution.reproduce.seeds import _merge_timings
+
+    _merge_timings(tmp_path, {"generate 5": 458.04})
+    _merge_timings(tmp_path, {"generate 5": 0.3, "train 5-12-maxent": 97.0})  # an instant resume, a new step
+    assert json.loads((tmp_path / "timings.json").read_text()) == {"generate 5": 458.0, "train 5-12-maxent": 97.0}
