@@ -8,8 +8,11 @@ run's speed section measured it (its ``stage.json`` results; nothing here is mea
 - **rollouts** (``tlfd rollout``): simulated seconds per CPU second against ``speed_loop``'s raw
   rate for that task (the greeting's with rendering, the tea's physics alone, as that stage
   measures them);
-- **training**: the forward+backward FLOP rate of the machine is not measured yet, so a training
-  stage has no limit here and says so.
+- **training**: the network's own forward+backward+step rate on this machine, on batches in memory
+  with the training's threads, measured when the report is first written
+  (:mod:`execution.reproduce.training_limit`: the one timing here that is not the speed
+  section's), for the stages whose model records what its loop trained on (the tea feature
+  module's backbone); per wall second of the training loop, at the same threads.
 
 Per CPU second rather than per wall second: a stage runs on as many workers as ``--workers`` asks
 and the raw rates on one process, so CPU time puts both on one footing. A stage whose task, size
@@ -24,6 +27,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from execution.reproduce.stages import StageRecord
+from execution.reproduce.training_limit import training_limit
 from formats.errors import UserError
 from formats.jsonfile import read_json_object
 
@@ -71,7 +75,8 @@ def stage_limit(record: StageRecord, records: Mapping[str, StageRecord]) -> dict
             result.update(rate=simulated / cpu, limit=raw["raw_cpu_realtime_factor"],
                           note="raw physics with rendering" if raw.get("render") else "raw physics alone")
     elif verb == "train":
-        result.update(kind="training", note="no limit: the machine's forward+backward FLOP rate is not measured yet")
+        result.update(kind="training")
+        training_limit(record, result)
     if result["rate"] is not None and result["limit"]:
         result["ratio"] = result["rate"] / result["limit"]
     return result
@@ -94,8 +99,9 @@ def limit_text(limit: dict[str, Any]) -> str:
     if limit["kind"] == "other":
         return ""
     if limit["ratio"] is not None:
+        where = f", `{limit['limit_stage']}`" if limit["limit_stage"] else ""
         return (f"; {limit['rate']:.1f} {limit['unit']}, {limit['ratio']:.2f} of its limit "
-                f"({limit['limit']:.1f}, {limit['note']}, `{limit['limit_stage']}`)")
+                f"({limit['limit']:.1f}, {limit['note']}{where})")
     if limit["rate"] is not None:
         return f"; {limit['rate']:.1f} {limit['unit']} ({limit['note']})"
     return f" ({limit['note']})"
@@ -122,7 +128,11 @@ def slowest_lines(records: Mapping[str, StageRecord], limits: Mapping[str, dict[
         limit = limits[record.name] if limits is not None else stage_limit(record, records)
         text = (f"- `{record.name}`: {record.wall_s / 60:.1f} min, {record.wall_s / total:.0%} of the stage time; "
                 f"its time is {WHY[limit['kind']]}")
-        if limit["ratio"] is not None and record.cpu_s:
+        if limit["ratio"] is not None and limit.get("part_s"):
+            text += (f". Its network's training loop took {limit['part_s']:.0f} s of it; at the network's own "
+                     f"forward+backward rate that work would take {limit['part_s'] * limit['ratio']:.0f} s "
+                     f"({limit['ratio']:.0%}); the rest of the loop is augmentation and batching")
+        elif limit["ratio"] is not None and record.cpu_s:
             at_limit = record.cpu_s * limit["ratio"]
             text += (f". At the raw limit its work would take {at_limit:.0f} of its {record.cpu_s:.0f} CPU s "
                      f"({limit['ratio']:.0%}); the rest is what the limit does not do")
