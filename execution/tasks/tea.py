@@ -290,8 +290,12 @@ class TeaRuntime(TaskRuntime):
         parser.add_argument("--order", choices=("canonical", "varied"), default="canonical",
                             help="canonical: the canonical sub-task order; varied: any order the task allows")
         parser.add_argument("--demonstrators", type=positive_int, default=4, help="number of demonstrators (default 4)")
-        parser.add_argument("--subtasks", type=positive_int, default=len(SUBTASKS),
-                            help="perform only the first N sub-tasks of each order, for quick looks (default 7: all)")
+        parser.add_argument("--subtasks", type=positive_int, default=None,
+                            help="perform only the first N sub-tasks of each order, for quick looks (default: all)")
+        parser.add_argument("--recipe", metavar="NAME|FILE.json", default=None,
+                            help="a recipe that repeats sub-tasks: a name beside the task ("
+                                 + ", ".join(_recipe_names()) + ") or a recipe file (default: the canonical "
+                                 "task, each sub-task once); see sim/tasks/tea/recipes.py")
         parser.add_argument("--depth", action="store_true", help="also write depth.npz (millimetres, uint16)")
         parser.add_argument("--rerun", type=Path, metavar="PATH.rrd",
                             help="log the demonstrations (frames, sub-task timeline, gripper poses) to a .rrd file")
@@ -302,7 +306,8 @@ class TeaRuntime(TaskRuntime):
         if args.rerun is not None and args.rerun.suffix != ".rrd":
             raise UserError(f"--rerun must name a .rrd file, got {args.rerun}")
         return {"order": args.order, "demonstrators": args.demonstrators, "depth": args.depth,
-                "rerun_path": args.rerun, "subtasks": args.subtasks}
+                "rerun_path": args.rerun, "subtasks": args.subtasks,
+                **({"recipe": args.recipe} if args.recipe is not None else {})}
 
     def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
@@ -375,3 +380,9 @@ class TeaRuntime(TaskRuntime):
 
 
 TASK = TeaRuntime()
+
+
+def _recipe_names() -> list[str]:
+    from sim.tasks.tea.recipes import available
+
+    return available()

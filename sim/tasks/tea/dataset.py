@@ -31,6 +31,7 @@ from formats.states import STATES_FILE, StateSchema
 from parallel.executors import Executor
 from sim.generation import generate
 from sim.perturb import NO_PERTURBATION_SPEC, PerturbSpec, sample
+from sim.tasks.tea.recipes import Recipe, load_recipe, step_label
 from sim.tasks.tea.task import ACTORS, SUBTASKS, is_allowed, sample_order
 
 if TYPE_CHECKING:
@@ -82,6 +83,8 @@ class TeaConfig:
     subtasks: int = len(SUBTASKS)  # perform only the first N sub-tasks of each order (quick looks, tests)
     grasp_slip: float = 0.0  # probability that a grasp slips (an injected fault, for tests)
     perturb: PerturbSpec = NO_PERTURBATION_SPEC  # --perturb: each episode draws its values from its seed
+    # --recipe: a recipe that repeats sub-tasks (sim.tasks.tea.recipes); None: the canonical task.
+    recipe: Recipe | None = None
 
 
 def _segment_agrees(segment: Segment, effect_time: float | None) -> bool:
@@ -117,13 +120,15 @@ class TeaEpisode:
         layout_seq, behaviour_seq = seed_seq.spawn(2)
         rng = np.random.default_rng(behaviour_seq)
         person = self.demonstrators[index % len(self.demonstrators)]
-        order = sample_order(rng, cfg.order)[: cfg.subtasks]
+        recipe = cfg.recipe
+        # The steps to perform: sub-tasks, or with a recipe its instances (add_sugar#2).
+        order = (sample_order(rng, cfg.order) if recipe is None else recipe.sample_order(rng, cfg.order))[: cfg.subtasks]
         # The fault's seed is the episode's third child: the first two, and so the demonstration
         # without faults, stay as they are.
         faults = np.random.default_rng(seed_seq.spawn(1)[0]) if cfg.grasp_slip else None
         perturbation = sample("tea", cfg.perturb, seed_seq)
         world = TeaWorld(np.random.default_rng(layout_seq), rng, grasp_slip=cfg.grasp_slip, fault_rng=faults,
-                         perturbation=perturbation)
+                         perturbation=perturbation, counts_repeats=recipe is not None)
         speed, pause = perturbation.value("timing", "speed", 1.0), perturbation.value("timing", "pause", 1.0)
         initial_poses = world.object_poses()
         states = StateRecorder(world.model, robot_state_schema(world.model))
@@ -164,7 +169,8 @@ class TeaEpisode:
                   (DepthWriter(folder / "depth.npz", cfg.width, cfg.height) if cfg.depth else nullcontext()) as depth):
                 on_tick(world.t)
                 world.idle(float(rng.uniform(*person.pause_s)) * pause, on_tick)
-                for label in order:
+                for step in order:
+                    label = step_label(step)
                     pace = float(np.clip(rng.normal(person.speed, 0.04), 0.8, 1.25))
                     if speed != 1.0:  # the timing axis: the skill's speed scaled, from 0.7x to 1.4x in all
                         pace = float(np.clip(pace * speed, 0.7, 1.4))
@@ -172,7 +178,7 @@ class TeaEpisode:
                                        tremor_m=person.tremor_m, tremor_hz=float(rng.uniform(4.0, 8.0)))
                     styles.append(asdict(style))
                     if recorder is not None:
-                        recorder.state(world.t, "subtask", label)
+                        recorder.state(world.t, "subtask", step)
                     result = world.run_skill(label, style, on_tick)
                     results.append(result)
                     if recorder is not None:
@@ -190,12 +196,32 @@ class TeaEpisode:
         segments = performed_segments(results, cfg.fps)
         state, timeline = world.task_state(), world.task_timeline()
         performed = [s.label for s in segments]
-        effects_order = sorted((t, label) for label, t in timeline.items() if t is not None)
-        done = [label for _, label in effects_order]
-        complete = is_allowed(done) if len(order) == len(SUBTASKS) else done == list(order)
+        if recipe is None:
+            effects_order = sorted((t, label) for label, t in timeline.items() if t is not None)
+            done = [label for _, label in effects_order]
+            complete = is_allowed(done) if len(order) == len(SUBTASKS) else done == list(order)
+            agree = all(_segment_agrees(s, timeline.get(s.label)) for s in segments)
+            recipe_meta: dict[str, Any] = {}
+        else:
+            # Every count right and in an order the recipe allows; the k-th segment of a sub-task
+            # holds its k-th occurrence.
+            occurrences = world.task_occurrences()
+            if len(order) == len(recipe.steps):
+                complete, why = recipe.judge(occurrences)
+            else:
+                complete = recipe.occurrence_order(occurrences) == list(order)
+                why = "" if complete else "the effects do not follow the steps performed"
+            seen: dict[str, int] = {}
+            agree = True
+            for segment in segments:
+                k = seen[segment.label] = seen.get(segment.label, 0) + 1
+                times = occurrences[segment.label]
+                agree = agree and _segment_agrees(segment, times[k - 1] if k <= len(times) else None)
+            recipe_meta = {"recipe": recipe.name, "steps": list(order),
+                           "effect_counts": {label: len(times) for label, times in occurrences.items()},
+                           "occurrence_times_s": occurrences, **({"recipe_failure": why} if why else {})}
         success = (len(results) == len(order) and all(r.success for r in results)
-                   and all(state[label] for label in order) and complete
-                   and all(_segment_agrees(s, timeline.get(s.label)) for s in segments))
+                   and all(state[step_label(step)] for step in order) and complete and agree)
         write_json_atomic(folder / "segments.json", [s.to_json() for s in segments])
         errors = np.array([[r.tracking_error_mean_m, r.tracking_error_max_m] for r in results])
         return {
@@ -203,7 +229,7 @@ class TeaEpisode:
             "demonstrator": asdict(person),
             "styles": styles,
             "object_poses": initial_poses,
-            "order": list(order),
+            "order": [step_label(step) for step in order],
             "performed": performed,
             "success": bool(success),
             "failure": next((f"{r.label}: {r.reason}" for r in results if not r.success), None),
@@ -221,22 +247,28 @@ class TeaEpisode:
             "depth": "depth.npz" if cfg.depth else None,
             "states": STATES_FILE,
             **({"perturbation": perturbation.to_json()} if perturbation.active else {}),
+            **recipe_meta,
         }
 
 
 def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1, fps: int = 10,
                  width: int = 224, height: int = 224, order: str = "canonical", demonstrators: int = 4,
                  preset: str = "fast", depth: bool = False, rerun_path: str | Path | None = None,
-                 subtasks: int = len(SUBTASKS), progress: bool = True,
+                 subtasks: int | None = None, progress: bool = True,
                  executor: Executor | None = None, successful: bool = False,
-                 grasp_slip: float = 0.0, perturb: PerturbSpec = NO_PERTURBATION_SPEC) -> list[dict[str, Any]]:
+                 grasp_slip: float = 0.0, perturb: PerturbSpec = NO_PERTURBATION_SPEC,
+                 recipe: str | Path | Recipe | None = None) -> list[dict[str, Any]]:
     """Generate (or complete) a tea-making dataset at ``out``; returns every episode's meta.
 
     The demonstrations run on ``executor`` (default: ``workers`` local processes). ``successful``:
     ``episodes`` counts the successful demonstrations, and as many more are made as fail
     (:func:`sim.generation.generate`). ``grasp_slip`` injects failures (see the module docstring);
     ``dataset.json`` records it when it is not 0. ``perturb`` (:mod:`sim.perturb`) makes a harder
-    world; ``dataset.json`` records it when any axis is on, and each episode's ``meta.json`` its values."""
+    world; ``dataset.json`` records it when any axis is on, and each episode's ``meta.json`` its values.
+    ``recipe`` (a name beside the task, a recipe file, or a :class:`Recipe`) repeats sub-tasks
+    (:mod:`sim.tasks.tea.recipes`): ``dataset.json`` records it and lists its repeated sub-tasks in
+    ``may_repeat``, each ``meta.json`` its steps and effect counts; the canonical recipe is the
+    dataset without one, byte for byte."""
     from sim.rendering import check_size
     from sim.scenes import load_scene
 
@@ -244,8 +276,15 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
         raise UserError(f"--order must be canonical or varied, got {order!r}")
     if episodes < 1 or demonstrators < 1 or fps < 1:
         raise UserError("--episodes, --demonstrators and --fps must be at least 1")
-    if not 1 <= subtasks <= len(SUBTASKS):
-        raise UserError(f"--subtasks must be between 1 and {len(SUBTASKS)}, got {subtasks}")
+    if recipe is not None and not isinstance(recipe, Recipe):
+        recipe = load_recipe(recipe)
+    if recipe is not None and recipe.is_canonical:
+        recipe = None  # today's task: the dataset is the one generated without a recipe
+    steps = len(SUBTASKS) if recipe is None else len(recipe.steps)
+    if subtasks is None:
+        subtasks = steps  # every step
+    if not 1 <= subtasks <= steps:
+        raise UserError(f"--subtasks must be between 1 and {steps}, got {subtasks}")
     if not 0.0 <= grasp_slip <= 1.0:
         raise ParameterError("grasp_slip", f"must be in [0, 1], got {grasp_slip}")
     model = load_scene("tea").model
@@ -255,14 +294,15 @@ def generate_tea(out: str | Path, episodes: int, seed: int = 0, workers: int = 1
     parts = out / ".rerun" if rerun_path else None
     config = TeaConfig(fps=fps, width=width, height=height, preset=preset, order=order, depth=depth,
                        rerun_parts=str(parts) if parts else None, subtasks=subtasks, grasp_slip=grasp_slip,
-                       perturb=perturb)
+                       perturb=perturb, recipe=recipe)
     header = DatasetHeader(
         task="tea", labels=SUBTASKS, actors=ACTORS, fps=fps, width=width, height=height, cameras=(CAMERA,),
         render_preset=preset, seed=seed, episodes=episodes, successful=episodes if successful else None,
-        states=robot_state_schema(model),
+        states=robot_state_schema(model), may_repeat=recipe.repeated if recipe is not None else (),
         extra={"order": order, "demonstrators": [asdict(p) for p in people], "depth": depth,
                "subtasks": subtasks, **({"grasp_slip": grasp_slip} if grasp_slip else {}),
-               **({"perturb": perturb.to_json()} if perturb.active else {})},
+               **({"perturb": perturb.to_json()} if perturb.active else {}),
+               **({"recipe": recipe.to_json()} if recipe is not None else {})},
     )
     metas = generate(header, out, TeaEpisode(tuple(people), config, seed), workers=workers, progress=progress,
                      executor=executor)

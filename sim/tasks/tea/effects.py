@@ -16,7 +16,11 @@ Every effect follows a physical condition of the simulation, never what a script
 - oven off: the knob back below the off angle after the oven was on.
 
 :meth:`TeaEffects.task_state` latches: a sub-task, once done, stays done (the timeline gives the
-first time its effect held).
+first time its effect held). :meth:`TeaEffects.occurrences` counts, for the recipes that repeat a
+sub-task (:mod:`sim.tasks.tea.recipes`): each spoonful of sugar dropped into the cup is one
+``add_sugar``, each bout of the spoon in the cup that sweeps :attr:`EffectParameters.stir_revolutions`
+turns is one ``stir`` (a bout ends when the spoon's head leaves the cup, above its rim or beside
+it); every other sub-task occurs once, when it latches.
 
 With the object-size perturbation the tea things are ``scale`` times their size (one scale for
 all, the teabag's never above 1: :mod:`sim.tasks.tea.perturbations`): the points above sit ``scale`` times as
@@ -47,6 +51,7 @@ from sim.tasks.tea.scene import (
     set_pour_stream,
     set_sugar_visible,
 )
+from sim.tasks.tea.recipes import COUNTABLE
 from sim.tasks.tea.task import SUBTASKS
 
 # Points in the bodies' own frames, metres: where liquid leaves each spout, the spoon head's centre.
@@ -54,6 +59,11 @@ PITCHER_LIP = np.array([0.056, 0.0, 0.15])
 MILK_JUG_LIP = np.array([0.04, 0.0, 0.098])
 SPOON_HEAD = np.array([0.058, 0.0, 0.005])
 SUGAR_BOWL_INNER_RADIUS = 0.041
+
+# How far beyond the cup's rim or wall the spoon's head must go to end a stirring bout (m).
+STIR_BOUT_MARGIN = 0.02
+# The sub-tasks whose every occurrence is counted (the others occur once, when they latch).
+COUNTED = COUNTABLE
 
 WATER_RGBA = np.array([0.35, 0.6, 0.9, 0.6])
 TEA_RGBA = np.array([0.55, 0.27, 0.07, 0.9])
@@ -95,7 +105,11 @@ class TeaState:
     spoon_loaded: bool = False
     sugar_spoonfuls: int = 0
     stir_angle: float = 0.0
+    stir_bout_angle: float = 0.0  # swept in the present bout of the spoon in the cup
+    stir_bout_counted: bool = False
     done_at: dict[str, float | None] = field(default_factory=lambda: dict.fromkeys(SUBTASKS))
+    # Each occurrence's time, per sub-task (see the module docstring).
+    occurred_at: dict[str, list[float]] = field(default_factory=lambda: {label: [] for label in SUBTASKS})
 
     @property
     def liquid_height(self) -> float:
@@ -168,13 +182,21 @@ class TeaEffects:
                 and CUP_RIM_HEIGHT - 0.03 < in_cup[2] < CUP_RIM_HEIGHT + 0.1):
             s.spoon_loaded = False
             s.sugar_spoonfuls += 1
+            s.occurred_at["add_sugar"].append(self._time)
         if radius < CUP_INNER_RADIUS and CUP_INNER_BOTTOM < in_cup[2] < CUP_RIM_HEIGHT and radius > 0.003:
             angle = float(np.arctan2(in_cup[1], in_cup[0]))
             if self._stir_previous is not None:
-                s.stir_angle += float(np.angle(np.exp(1j * (angle - self._stir_previous))))
+                swept = float(np.angle(np.exp(1j * (angle - self._stir_previous))))
+                s.stir_angle += swept
+                s.stir_bout_angle += swept
             self._stir_previous = angle
         else:
             self._stir_previous = None
+        if in_cup[2] > CUP_RIM_HEIGHT + STIR_BOUT_MARGIN or radius > CUP_INNER_RADIUS + STIR_BOUT_MARGIN:
+            s.stir_bout_angle, s.stir_bout_counted = 0.0, False  # the head left the cup: the bout is over
+        elif not s.stir_bout_counted and abs(s.stir_bout_angle) >= 2 * np.pi * p.stir_revolutions:
+            s.stir_bout_counted = True
+            s.occurred_at["stir"].append(self._time)
 
         self._latch("turn_on_oven", s.oven_on)
         self._latch("add_water", s.water_height >= p.water_done)
@@ -197,8 +219,10 @@ class TeaEffects:
             s.steep = 1.0
         if "add_sugar" in labels:
             s.sugar_spoonfuls = 1
+            s.occurred_at["add_sugar"] = [self._time]
         if "stir" in labels:
             s.stir_angle = 2 * np.pi * (p.stir_revolutions + 1)
+            s.occurred_at["stir"] = [self._time]
         s.knob_angle = float(data.qpos[self._knob])
         s.oven_on = s.knob_angle > p.knob_on
         for label in SUBTASKS:
@@ -215,6 +239,10 @@ class TeaEffects:
         """The simulation time each sub-task's effect first held (None: not yet)."""
         return dict(self.state.done_at)
 
+    def occurrences(self) -> dict[str, list[float]]:
+        """Each sub-task's occurrence times so far (see the module docstring), in :data:`SUBTASKS` order."""
+        return {label: list(times) for label, times in self.state.occurred_at.items()}
+
     def effect_summary(self, label: str) -> str:
         """What the state shows for ``label``, for a failure message."""
         s, p = self.state, self.parameters
@@ -224,7 +252,8 @@ class TeaEffects:
             "add_teabag": "teabag not inside the cup",
             "add_sugar": f"{s.sugar_spoonfuls} spoonfuls in the cup (spoon loaded: {s.spoon_loaded})",
             "add_milk": f"milk in the cup {s.milk_height * 1000:.1f} mm (needs {p.milk_done * 1000:.0f})",
-            "stir": f"spoon swept {abs(s.stir_angle) / (2 * np.pi):.2f} turns in the cup (needs {p.stir_revolutions})",
+            "stir": f"spoon swept {abs(s.stir_angle) / (2 * np.pi):.2f} turns in the cup (needs {p.stir_revolutions}; "
+                    f"{len(s.occurred_at['stir'])} bouts of that so far)",
             "turn_off_oven": f"knob at {s.knob_angle:.2f} rad (off below {p.knob_off}; was on: "
                              f"{s.done_at['turn_on_oven'] is not None})",
         }[label]
@@ -232,6 +261,8 @@ class TeaEffects:
     def _latch(self, label: str, holds: bool) -> None:
         if holds and self.state.done_at[label] is None:
             self.state.done_at[label] = self._time
+            if label not in COUNTED:  # the counted ones keep their own occurrences
+                self.state.occurred_at[label].append(self._time)
 
     def _pose(self, data: mujoco.MjData, body: str) -> tuple[np.ndarray, np.ndarray]:
         index = self._body[body]

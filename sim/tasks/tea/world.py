@@ -56,6 +56,7 @@ from sim.tasks.joint_motion import minimum_jerk
 from sim.tasks.tea.keyframes import HOME_FRAME, KeyframeTrajectory, keyframe_start_times, load_skill
 from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.tasks.tea.effects import TeaEffects
+from sim.tasks.tea.recipes import COUNTABLE
 from sim.tasks.tea.perturbations import OCCLUDER_BODY, object_scale, occluder_position
 from sim.tasks.tea.scene import (
     ARMS,
@@ -201,10 +202,14 @@ class TeaWorld:
 
     def __init__(self, layout_rng: np.random.Generator | None = None, rng: np.random.Generator | None = None,
                  tracker_config: TrackerConfig = TrackerConfig(), grasp_slip: float = 0.0,
-                 fault_rng: np.random.Generator | None = None, perturbation: Perturbation = NO_PERTURBATION):
+                 fault_rng: np.random.Generator | None = None, perturbation: Perturbation = NO_PERTURBATION,
+                 counts_repeats: bool = False):
         if not 0.0 <= grasp_slip <= 1.0:
             raise ValueError(f"grasp_slip {grasp_slip} outside 0 .. 1")
         self.grasp_slip = grasp_slip
+        # A recipe that repeats a sub-task (sim.tasks.tea.recipes): a counted sub-task done again
+        # succeeds by a new occurrence of its effect. Off, a skill is judged by the latched state.
+        self.counts_repeats = counts_repeats
         self._fault_rng = fault_rng if fault_rng is not None else np.random.default_rng(1)
         spec = build_tea_spec(layout_rng)
         perturbation.edit_spec(spec)
@@ -245,6 +250,7 @@ class TeaWorld:
         self._object_scale = float(perturbation.value("object_size", "scale", 1.0))
         self.effects = TeaEffects(self.model, scale=self._object_scale)
         self.effects.reset(self.model, self.data)
+        self._occurred_before = 0  # the running skill's sub-task: its occurrences when it began
         self._effects_time = self.t
         self._tool_trace = np.empty((self.TICKS_PER_SOLVE, len(ARMS), 3))  # tool positions after each tick
         self._follow_shares: dict[tuple[int, int], np.ndarray] = {}  # _check_following's, by (first tick, count)
@@ -315,6 +321,10 @@ class TeaWorld:
                          for arm in ARMS for segment in segments[arm] if segment.releases or segment.grasp),
                         key=lambda event: event[0])
         self._skill = _RunningSkill(label, self.t, duration + SETTLE_S, segments, tremor_m, tremor_hz, phases, events)
+        # A counted sub-task done again (a recipe's repeat) succeeds by a new occurrence of its
+        # effect; any other keeps the latched state (choosing it again changes nothing).
+        counted = self.counts_repeats and label in COUNTABLE
+        self._occurred_before = len(self.effects.occurrences()[label]) if counted else 0
 
     def step(self) -> None:
         """Advance one control tick: grasps, IK (at an interval's start), position commands, physics
@@ -358,6 +368,9 @@ class TeaWorld:
             held = [f"the {arm} gripper still holds the {body}" for arm in ARMS
                     if (body := held_body(self.model, self.data, arm)) is not None]
             return not held, "; ".join(held)
+        if self._occurred_before:  # done before: this run must make it happen once more
+            done = len(self.effects.occurrences()[label]) > self._occurred_before
+            return done, "" if done else f"effect not achieved again: {self.effects.effect_summary(label)}"
         done = self.effects.task_state()[label]
         return done, "" if done else f"effect not achieved: {self.effects.effect_summary(label)}"
 
@@ -408,6 +421,10 @@ class TeaWorld:
 
     def task_timeline(self) -> dict[str, float | None]:
         return self.effects.timeline()
+
+    def task_occurrences(self) -> dict[str, list[float]]:
+        """Each sub-task's occurrence times (a recipe's repeats count: :meth:`TeaEffects.occurrences`)."""
+        return self.effects.occurrences()
 
     def gripper_poses(self) -> dict[str, dict[str, np.ndarray]]:
         """Each tool site's target and actual pose as 4x4 matrices, and the gripper command (m).
