@@ -50,6 +50,8 @@ def training_data(dataset, test_fraction: float, split_seed: int, data_dir: Path
         # The dataset's --perturb (dataset.json's perturb: spec, levels, custom ranges), or None at level 0:
         # what evaluate --stress --stress-held-out counts as inside the training range.
         "perturb": dataset.header.get("perturb"),
+        # A tea recipe that repeats sub-tasks (dataset.json's recipe): the rollouts make that recipe.
+        **({"recipe": dataset.header["recipe"]} if dataset.header.get("recipe") else {}),
     }
     return TrainingData(dataset, tuple(train), info)
 

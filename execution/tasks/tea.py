@@ -6,7 +6,11 @@ demonstrations' own :class:`~sim.tasks.tea.world.TeaWorld` skills (keyframe traj
 mink) at the keyframes' speed, while the loop goes on filming at 10 fps and observing.
 
 A rollout succeeds when the task state read from the simulator shows every sub-task's effect
-reached, in an order the task allows (:func:`sim.tasks.tea.task.is_allowed`).
+reached, in an order the task allows (:func:`sim.tasks.tea.task.is_allowed`). A model trained on a
+recipe that repeats sub-tasks (``tlfd generate tea --recipe``; the model's ``training.recipe``)
+rolls out that recipe: the effects are counted (:meth:`~sim.tasks.tea.effects.TeaEffects.occurrences`)
+and the rollout succeeds when every count is the recipe's, in an order it allows
+(:meth:`~sim.tasks.tea.recipes.Recipe.judge`): a cup stirred once where the recipe says twice fails.
 
 A skill that fails ends the rollout of a policy that is only told its actions' ends (the ITBN):
 it cannot tell a failed action from a done one. A policy that sees (a
@@ -41,6 +45,7 @@ from execution.tasks.base import TaskRuntime
 from sim.perturb import NO_PERTURBATION, Perturbation
 from sim.rendering import SceneRenderer
 from sim.tasks.tea.dataset import CAMERA
+from sim.tasks.tea.recipes import Recipe, parse_recipe, step_label
 from sim.tasks.tea.task import SUBTASKS, allowed_orders, is_allowed
 from sim.tasks.tea.world import RECOVER, SkillResult, SkillStyle, TeaWorld
 
@@ -56,10 +61,15 @@ class TeaSession:
                  stride_frames: int, width: int = 64, height: int = 64, preset: str = "fast", render: bool = True,
                  max_duration_s: float = 300.0, tail_s: float = 0.5, camera: str = CAMERA,
                  stop_on_failure: bool = True, grasp_slip: float = 0.0,
-                 fault_rng: np.random.Generator | None = None, perturbation: Perturbation = NO_PERTURBATION):
+                 fault_rng: np.random.Generator | None = None, perturbation: Perturbation = NO_PERTURBATION,
+                 recipe: Recipe | None = None):
         self.fps = PERCEPTION_FPS
         self.stop_on_failure = stop_on_failure
-        self.world = TeaWorld(layout_rng, rng, grasp_slip=grasp_slip, fault_rng=fault_rng, perturbation=perturbation)
+        self.recipe = recipe
+        self.terminal = (TERMINAL_SUBTASKS if recipe is None
+                         else frozenset(step_label(order[-1]) for order in recipe.orders))
+        self.world = TeaWorld(layout_rng, rng, grasp_slip=grasp_slip, fault_rng=fault_rng, perturbation=perturbation,
+                              counts_repeats=recipe is not None)
         self.perturbation = perturbation
         self._frames = 0
         self.initial_object_poses = self.world.object_poses()
@@ -94,7 +104,7 @@ class TeaSession:
     @property
     def ended_at(self) -> float | None:
         last = self.results[-1] if self.results else None
-        return last.end_s if last is not None and last.label in TERMINAL_SUBTASKS and last.success else None
+        return last.end_s if last is not None and last.label in self.terminal and last.success else None
 
     @property
     def done(self) -> bool:
@@ -172,7 +182,10 @@ class TeaSession:
         if self.stopped:
             return f"{failed.label} failed: {failed.reason}"
         if self.timed_out:
-            return f"no {' or '.join(sorted(TERMINAL_SUBTASKS))} within {self.max_duration_s:g} s"
+            return f"no {' or '.join(sorted(self.terminal))} within {self.max_duration_s:g} s"
+        if self.recipe is not None:
+            made, why = self.recipe.judge(self.world.task_occurrences())
+            return "" if made else why
         state = self.world.task_state()
         missing = [label for label, done in state.items() if not done]
         if missing:
@@ -197,12 +210,13 @@ def run_tea_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.Se
     randomness (four streams; the first three are those of a ``spawn(3)``).
     """
     layout_seq, world_seq, observer_seq, fault_seq = seed_seq.spawn(4)
+    recipe = model_recipe(policy)
     spec = policy.windows
     session = TeaSession(np.random.default_rng(layout_seq), np.random.default_rng(world_seq), spec.window_frames,
                          spec.stride_frames, width, height, preset, render,
                          TeaMakingEnv.max_duration_s if max_duration_s is None else max_duration_s,
                          stop_on_failure=policy.inputs != "frames", grasp_slip=grasp_slip,
-                         fault_rng=np.random.default_rng(fault_seq), perturbation=perturbation)
+                         fault_rng=np.random.default_rng(fault_seq), perturbation=perturbation, recipe=recipe)
     trace, failure = run_episode(session, policy, observer, np.random.default_rng(observer_seq), hooks)
     world = session.world
     errors = [[r.tracking_error_mean_m, r.tracking_error_max_m] for r in session.results if r.end_s > r.start_s]
@@ -219,7 +233,16 @@ def run_tea_episode(policy: PretrainedPolicy, index: int, seed_seq: np.random.Se
         "object_poses": session.initial_object_poses,
         "tracking_error_m": {"mean": float(np.mean([e[0] for e in errors])) if errors else None,
                              "max": float(np.max([e[1] for e in errors])) if errors else None},
+        **({"recipe": recipe.name,
+            "effect_counts": {label: len(times) for label, times in world.task_occurrences().items()}}
+           if recipe is not None else {}),
     })
+
+
+def model_recipe(policy: PretrainedPolicy) -> Recipe | None:
+    """The recipe a model was trained on (its ``training.recipe``), or None: the canonical task."""
+    data = (policy.training or {}).get("recipe")
+    return None if data is None else parse_recipe(data, "the model's training.recipe")
 
 
 class TeaRecorder(RolloutRecorder):

@@ -219,10 +219,10 @@ class TeaEffects:
             s.steep = 1.0
         if "add_sugar" in labels:
             s.sugar_spoonfuls = 1
-            s.occurred_at["add_sugar"] = [self._time]
+            s.occurred_at["add_sugar"] = s.occurred_at["add_sugar"] or [self._time]
         if "stir" in labels:
             s.stir_angle = 2 * np.pi * (p.stir_revolutions + 1)
-            s.occurred_at["stir"] = [self._time]
+            s.occurred_at["stir"] = s.occurred_at["stir"] or [self._time]
         s.knob_angle = float(data.qpos[self._knob])
         s.oven_on = s.knob_angle > p.knob_on
         for label in SUBTASKS:
