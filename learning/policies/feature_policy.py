@@ -59,6 +59,18 @@ def terminal_subtasks(episodes) -> list[str]:
     return sorted(ends)
 
 
+def demonstrated_counts(episodes) -> dict[str, int]:
+    """The most times each sub-task occurs in one demonstration (a tea recipe's repeats: 2 sugars)."""
+    counts: dict[str, int] = {}
+    for episode in episodes:
+        seen: dict[str, int] = {}
+        for segment in episode.segments:
+            seen[segment.label] = seen.get(segment.label, 0) + 1
+        for label, n in seen.items():
+            counts[label] = max(counts.get(label, 0), n)
+    return dict(sorted(counts.items()))
+
+
 def shortest_durations(episodes) -> dict[str, float]:
     """Each sub-task's shortest labelled duration in the demonstrations, seconds."""
     shortest: dict[str, float] = {}
@@ -91,7 +103,14 @@ class SubtaskVisualPolicy(VisualPolicy):
         return (self.model.config.image_size,) * 2
 
     def demonstrated_repeats(self, label: str) -> int:
-        return 1 if label in self.labels else 0
+        if label not in self.labels:
+            return 0
+        return int(self.record.get("repeats", {}).get(label, 1))
+
+    @property
+    def repeats(self) -> np.ndarray:
+        """How many times each label is done in a demonstration, at most (1 where none repeats)."""
+        return np.array([self.demonstrated_repeats(label) or 1 for label in self.labels], dtype=float)
 
     @property
     def finished(self) -> bool:
@@ -232,7 +251,7 @@ class FeaturePolicy(SubtaskVisualPolicy):
         self._decided_at: float | None = None
         self._background: np.ndarray | None = None
         self._history: np.ndarray | None = None
-        self._done = np.zeros(len(self.labels))  # its own choices that it saw done
+        self._done = np.zeros(len(self.labels))  # its own choices that it saw done: how many times each
         self._last_action: str | None = None
         self._last: dict[str, Any] | None = None  # the last decision's state, for snapshots
 
@@ -297,12 +316,14 @@ class FeaturePolicy(SubtaskVisualPolicy):
 
     def allowed(self, done: np.ndarray) -> np.ndarray:
         """Which sub-tasks it may choose, as the training demonstrations did them: a demonstrated one,
-        each once (not one it saw done), and a terminal one only once it saw every other demonstrated
-        sub-task done (none left: any demonstrated one)."""
+        each as many times as a demonstration did it (once, unless a recipe repeats it; not once more
+        than it saw done), and a terminal one only once it saw every other demonstrated sub-task done
+        that many times (none left: any demonstrated one)."""
         demonstrated = np.array([label in self.record["demonstrated"] for label in self.labels])
         terminal = np.array([label in self.record["terminal"] for label in self.labels])
-        allowed = demonstrated & (done == 0)
-        if not np.all(done[demonstrated & ~terminal] == 1):
+        repeats = self.repeats
+        allowed = demonstrated & (done < repeats)
+        if not np.all(done[demonstrated & ~terminal] >= repeats[demonstrated & ~terminal]):
             allowed &= ~terminal
         return allowed if allowed.any() else demonstrated
 
@@ -326,7 +347,8 @@ class FeaturePolicy(SubtaskVisualPolicy):
         else:
             if judged is not None:
                 self._done = self._done.copy()
-                self._done[self.labels.index(judged["label"])] = 1.0
+                k = self.labels.index(judged["label"])
+                self._done[k] = min(self._done[k] + 1.0, self.repeats[k])  # counted, up to the demonstrated
             state, recent, history = self.state(rows, self._done)
             probabilities = self.scorer.probabilities(state[None])[0]
             self._history = history
@@ -349,7 +371,8 @@ class FeaturePolicy(SubtaskVisualPolicy):
         candidates = {label: float(p) for label, p in zip(self.labels, last["probabilities"])}
         shown = self.features[:10]
         rows = "\n".join(f"| {f} | {last['recent'][f]:.2f} | {last['history'][f]:.2f} |" for f in shown)
-        done = ", ".join(label for label, d in zip(self.labels, self._done) if d) or "nothing"
+        done = ", ".join(label if d == 1 else f"{label} x{d:g}" for label, d in zip(self.labels, self._done) if d) \
+            or "nothing"
         held = ", ".join(label for label, a in zip(self.labels, last["allowed"]) if not a) or "none"
         judged = last["judged"]
         verdict = "" if judged is None else (
@@ -388,6 +411,10 @@ class FeaturePolicy(SubtaskVisualPolicy):
                 and set(terminal) <= set(demonstrated) and isinstance(record.get("training"), dict)):
             raise ModelError(f"{path}: fields 'terminal' and 'demonstrated' (sub-tasks, the first among the second) "
                              f"and 'training' (an object) are needed; retrain with `tlfd train TASK --features`")
+        repeats = record.get("repeats", {})
+        if not (isinstance(repeats, dict) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 1
+                                                  for n in repeats.values())):
+            raise ModelError(f"{path}: 'repeats' must map sub-tasks to how many times a demonstration did them (>= 1)")
         durations = record.get("durations_s", {})
         if not (isinstance(durations, dict) and all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in durations.values())):
@@ -418,11 +445,14 @@ class FeaturePolicy(SubtaskVisualPolicy):
         train_ids = set(split.get("train_episodes", []))
         episodes = [e for e in data.dataset.episodes if e.index in train_ids and e.success]
         config.save(out_dir / "config.json")
+        counts = demonstrated_counts(episodes)
         write_json_atomic(out_dir / "model.json", {
             "format": FORMAT, "version": VERSION, "policy": cls.type, "task": data.dataset.task,
             "terminal": terminal_subtasks(episodes), "durations_s": shortest_durations(episodes),
             "demonstrated": [label for label in data.features.labels
                              if any(s.label == label for e in episodes for s in e.segments)],
+            # A recipe's repeats (the most times a demonstration did each one), when any sub-task repeats.
+            **({"repeats": counts} if any(n > 1 for n in counts.values()) else {}),
             "features": fitted["features"], "ranking": fitted["ranking"],
             "training": {**data.info, "test_groups": split.get("test", []), "train_groups": split.get("train", [])}})
         if report is not None:

@@ -12,7 +12,8 @@ top-N features of a ranking, each feature's value over its threshold:
   (``--order varied``): after add_water, any of teabag, sugar and milk may follow, and only what
   has been done tells which are left. A feature that fired in any earlier sub-task stays high in
   the history, which carries that.
-- *done* (ours): for each sub-task, 1 when it is done. In a demonstration these are the segments
+- *done* (ours): for each sub-task, how many times it is done (1 when it is done, for a task that
+  does each once; a recipe's second sugar makes 2). In a demonstration these are the segments
   before the decision: the demonstrator's own choices, each of which happened. In the loop they are
   the policy's own choices that its completion check (:mod:`learning.policies.completion`) saw done.
   The two feature halves alone do not tell which sub-tasks are still to do once the effects look
@@ -108,11 +109,12 @@ def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float =
     recent = np.array([rows[indices].max(axis=0) / thresholds for _, indices in clips]).reshape(
         len(clips), model.config.bottleneck)
     actions = np.array([model.labels.index(label) for label, _ in clips], dtype=np.int64)
-    # Done before decision j: the segments before it, each of which the demonstrator did.
+    # Done before decision j: the segments before it, each of which the demonstrator did, counted
+    # (a recipe's second sugar: 2; without repeats every entry is 0 or 1).
     done = np.zeros((len(clips), len(model.labels)))
     for j in range(1, len(clips)):
         done[j] = done[j - 1]
-        done[j, actions[j - 1]] = 1.0
+        done[j, actions[j - 1]] += 1.0
     history = np.maximum.accumulate(recent, axis=0) if len(recent) else recent
     return Decisions(recent, history, actions, np.full(len(actions), episode.index, dtype=np.int64), done)
 

@@ -118,3 +118,27 @@ def test_the_timed_and_none_ablations_take_the_attempt_as_done_without_the_check
     policy.config.attempt_check = "timed"
     policy.record["durations_s"] = {"stir": 10.0}
     assert [_attempt(policy, t) for t in (1.0, 2.0)] == ["stir", "stir"]  # 1 s is too short for a stir
+
+
+def test_a_sub_task_a_recipe_repeats_is_chosen_until_seen_done_as_often_as_demonstrated():
+    # The demonstrations stirred twice (a recipe's repeat: model.json's repeats).
+    policy = _policy({"pour": 0.9, "stir": 0.9, "finish": 0.9})
+    policy.record["repeats"] = {"pour": 1, "stir": 2, "finish": 1}
+    assert policy.demonstrated_repeats("stir") == 2 and policy.demonstrated_repeats("pour") == 1
+    assert _attempt(policy, 1.0) == "stir"
+    assert _attempt(policy, 2.0) == "stir"  # seen done once: a second stir is still to do
+    assert policy._done[LABELS.index("stir")] == 1.0
+    assert _attempt(policy, 3.0) == "pour"  # twice: done; the terminal one still waits for pour
+    assert policy._done[LABELS.index("stir")] == 2.0
+    assert _attempt(policy, 4.0) == "finish"
+
+
+def test_the_demonstrations_counts_are_the_most_times_one_demonstration_did_each():
+    from learning.policies.feature_policy import demonstrated_counts
+
+    def episode(*labels):
+        return Episode(0, Path("/nowhere"), tuple(Segment(label, "robot", k, k + 0.5, 10 * k, 10 * k + 5)
+                                                  for k, label in enumerate(labels)), {})
+
+    assert demonstrated_counts([episode("pour", "stir", "stir", "finish"), episode("pour", "stir", "finish")]) == {
+        "finish": 1, "pour": 1, "stir": 2}
