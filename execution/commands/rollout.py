@@ -85,6 +85,7 @@ def register(subparsers) -> None:
         _common(sub, runtime, observers=observer_names())
         add_perturb_arguments(sub, "the rollouts (each episode draws its values from its seed; eval_info.json "
                                    "holds them)")
+        runtime.add_rollout_arguments(sub)
         sub.set_defaults(func=run)
 
 
@@ -92,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     from execution.rollout import rollout
     from execution.tasks import get_runtime
 
+    get_runtime(args.task).check_rollout(args)
     faults = {fault: getattr(args, fault) for fault in get_runtime(args.task).rollout_faults}
     perturb = perturb_from(args, args.task)
     if perturb.active:

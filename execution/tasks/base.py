@@ -67,6 +67,12 @@ class TaskRuntime(ABC):
         return generate_summary(out, metas)
 
     # -- tlfd rollout ----------------------------------------------------------------------------
+    def add_rollout_arguments(self, parser: argparse.ArgumentParser) -> None:
+        """The task's own options of ``tlfd rollout TASK`` that check the model before any episode."""
+
+    def check_rollout(self, args: argparse.Namespace) -> None:
+        """Refuse (a UserError) a rollout that the task's own options say the model cannot do."""
+
     @abstractmethod
     def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,

@@ -332,6 +332,32 @@ class TeaRuntime(TaskRuntime):
                 "rerun_path": args.rerun, "subtasks": args.subtasks,
                 **({"recipe": args.recipe} if args.recipe is not None else {})}
 
+    def add_rollout_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--recipe", metavar="NAME|FILE.json", default=None,
+                            help="the recipe the rollouts must make; refused unless it is the one the model was "
+                                 "trained on (default: the model's own, the canonical task for a model of canonical "
+                                 "demonstrations)")
+
+    def check_rollout(self, args: argparse.Namespace) -> None:
+        from formats.errors import UserError
+        from formats.jsonfile import read_json_object
+        from sim.tasks.tea.recipes import CANONICAL, load_recipe
+
+        if getattr(args, "recipe", None) is None:
+            return
+        wanted = load_recipe(args.recipe)
+        path = Path(args.model) / "model.json"
+        if not path.is_file():
+            return  # the rollout's own model check names what is missing
+        trained = (read_json_object(path, UserError).get("training") or {}).get("recipe")
+        trained_name = trained.get("name") if isinstance(trained, dict) else CANONICAL
+        if wanted.is_canonical and trained is None:
+            return
+        if trained is None or parse_recipe(trained, f"{path}: training.recipe").to_json() != wanted.to_json():
+            raise UserError(f"--recipe {wanted.name}: the model {args.model} was trained on the recipe "
+                            f"{trained_name!r}, not on {wanted.name!r}; train one on {wanted.name} demonstrations "
+                            f"(tlfd generate tea --recipe {wanted.name})")
+
     def run_episode(self, policy: PretrainedPolicy, index: int, seed_seq: np.random.SeedSequence, observer: ObserverSpec,
                     width: int, height: int, preset: str, render: bool,
                     hooks: Sequence[EpisodeHook] = (), time_limit_s: float | None = None,

@@ -43,3 +43,22 @@ def _outcome_after(session, *labels):
         assert result.success, result.reason
         session.results.append(result)
     return session.outcome()
+
+
+def test_a_model_of_one_recipe_refuses_rollouts_of_another_naming_both(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from sim.tasks.tea.recipes import load_recipe
+
+    model = tmp_path / "model"
+    model.mkdir()
+    (model / "model.json").write_text(json.dumps({"training": {"recipe": load_recipe("double_stir").to_json()}}))
+    result = subprocess.run([sys.executable, "-m", "execution.cli", "rollout", "tea", "--model", str(model),
+                             "--recipe", "two_sugars", "--episodes", "1", "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    line = result.stderr.strip().splitlines()[-1]
+    assert "'double_stir'" in line and "'two_sugars'" in line
+    assert not (tmp_path / "out").exists()
