@@ -173,3 +173,15 @@ def print_tie_model() -> None:
 
 if __name__ == "__main__":  # the hash-seed test runs this file in subprocesses
     print_tie_model()
+
+
+def test_repeated_sub_tasks_are_instances_with_their_own_order():
+    # Two sugars, each stirred in (the two_sugars recipe's middle), in two orders of the milk.
+    middles = [("add_sugar", "stir", "add_milk", "add_sugar", "stir"), ("add_milk", "add_sugar", "stir", "add_sugar", "stir")]
+    episodes = tea_episodes(middles)
+    itbn = Itbn.learn(episodes, TEA_ACTORS, TEA, ItbnConfig())
+    # The k-th occurrence of a label is its own event (the first keeps the bare name).
+    assert {"add_sugar", "add_sugar#2", "stir", "stir#2"} <= set(itbn.events)
+    before = set(itbn.precedence_reduction())
+    assert {("add_sugar", "stir"), ("stir", "add_sugar#2"), ("add_sugar#2", "stir#2")} <= before
+    assert itbn.stats.relation_set("add_sugar", "add_sugar#2") <= {"b", "m"}
