@@ -76,7 +76,7 @@ def stage_limit(record: StageRecord, records: Mapping[str, StageRecord]) -> dict
                           note="raw physics with rendering" if raw.get("render") else "raw physics alone")
     elif verb == "train":
         result.update(kind="training")
-        training_limit(record, result)
+        training_limit(record, result, _option(tokens, "--out"))
     if result["rate"] is not None and result["limit"]:
         result["ratio"] = result["rate"] / result["limit"]
     return result

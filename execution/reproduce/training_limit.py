@@ -3,8 +3,9 @@
 The limit of a training stage is how fast the machine runs the network it trains, forward, backward
 and optimiser step, on batches already in memory: the stage's achieved rate (samples it trained
 on, per second of its training loop) over that rate is the share of the loop spent in the network;
-the rest is augmentation, batching and Python (the decoding is timed apart). The rate is measured when the report is first
-written, after every stage has finished (so on the machine the stages ran on, not beside them),
+the rest is augmentation, batching and Python (the decoding is timed apart). The rate is measured
+when the report is first written, after every stage has finished (so on the machine the stages ran
+on, not beside them),
 with the threads the training used, and kept in ``OUT/training_limits.json`` beside the stage's
 key: a report written again reads it, and a stage run again is measured again.
 
@@ -21,7 +22,6 @@ of one batch); the timed loop is written here, a few lines around the network's 
 
 from __future__ import annotations
 
-import shlex
 import time
 from pathlib import Path
 from typing import Any
@@ -39,17 +39,9 @@ BUSY_SHARE = 0.8
 OUTRUN = 1.1
 
 
-def model_folder(command: str, out: Path) -> Path | None:
-    """The ``--out`` of a stage's ``tlfd train`` command, resolved against the run's folder."""
-    tokens = shlex.split(command.split(";")[0]) if command else []
-    if "--out" not in tokens or tokens.index("--out") + 1 >= len(tokens):
-        return None
-    path = Path(tokens[tokens.index("--out") + 1])
-    return path if path.is_absolute() else out / path
-
-
 def backbone_work(features: Path) -> dict[str, Any] | None:
-    """What a feature module's backbone trained on: ``{"samples", "loop_s", "config", "classes"}``, from
+    """What a feature module's backbone trained on: ``{"samples", "loop_s", "config", "classes",
+    "epochs"}``, from
     its ``features.json`` and ``config.json``; None when the record lacks any of it."""
     try:
         record = read_json_object(features / "features.json", UserError)
@@ -115,11 +107,11 @@ def measure_backbone(config_fields: dict[str, Any], classes: int) -> dict[str, A
             "cpu_per_wall": round(cpu / seconds, 3)}
 
 
-def training_limit(record: Any, result: dict[str, Any]) -> dict[str, Any]:
-    """Fill ``result`` (:func:`execution.reproduce.limits.stage_limit`'s) for a training stage."""
+def training_limit(record: Any, result: dict[str, Any], model_out: str | None) -> dict[str, Any]:
+    """Fill ``result`` (:func:`execution.reproduce.limits.stage_limit`'s) for a training stage whose
+    command's ``--out`` is ``model_out`` (relative to the run's folder, or absolute)."""
     out = record.folder.parent.parent  # OUT/stages/NAME
-    model = model_folder(record.command, out)
-    work = backbone_work(model / "features") if model is not None else None
+    work = backbone_work(out / model_out / "features") if model_out is not None else None
     if work is None:
         result["note"] = ("no limit: its trainer does not record its samples, epochs and loop time (only the "
                           "tea feature module's backbone does)")
@@ -140,19 +132,17 @@ def training_limit(record: Any, result: dict[str, Any]) -> dict[str, Any]:
                 pass  # a read-only folder: the report still gets the figure, measured again next time
     rate = work["samples"] / work["loop_s"]
     limit = measured["samples_per_s"]
+    result.update(rate=rate, unit="backbone frames per s")
     if _busy(measured):
         # Its threads did not get their cores: the machine was busy while it measured.
-        result.update(rate=rate, unit="backbone frames per s",
-                      note=(f"no limit: the network's own rate, {limit:.1f} frames per s at "
-                            f"{measured['cpu_per_wall']:.2f} CPUs of its {measured['threads']} threads, was measured "
-                            "on a busy machine (write the report again on an idle one)"))
+        result["note"] = (f"no limit: the network's own rate, {limit:.1f} frames per s at "
+                          f"{measured['cpu_per_wall']:.2f} CPUs of its {measured['threads']} threads, was measured "
+                          "on a busy machine (write the report again on an idle one)")
         return result
     if rate > OUTRUN * limit:
-        result.update(rate=rate, unit="backbone frames per s",
-                      note=f"no limit: the loop outran the network alone ({limit:.1f} frames per s); the measurement is wrong")
+        result["note"] = f"no limit: the loop outran the network alone ({limit:.1f} frames per s); the measurement is wrong"
         return result
-    result.update(rate=rate, limit=limit, unit="backbone frames per s", limit_stage=None,
-                  part_s=work["loop_s"], flops_per_sample=measured["flops_per_sample"],
+    result.update(limit=limit, part_s=work["loop_s"], flops_per_sample=measured["flops_per_sample"],
                   note=(f"the backbone's {work['samples']} frames over {work['epochs']} epochs in "
                         f"{work['loop_s']:.0f} s of its loop, against the same network's forward+backward+step "
                         f"on batches in memory, {measured['flops_per_sample'] * limit / 1e9:.1f} GFLOP/s at "
