@@ -328,3 +328,7 @@ def test_an_unreadable_or_wrong_config_is_a_one_line_error(tmp_path, capsys, con
 
 def test_the_results_pages_own_table_holds_only_numbers_of_its_results_json():
     assert readme.check_table(Path(__file__).resolve().parents[2] / "docs" / "results.md") == []
+
+
+def test_the_readmes_results_rows_hold_only_numbers_of_the_reports_results_json():
+    assert readme.check_table(Path(__file__).resolve().parents[2] / "README.md") == []
