@@ -22,7 +22,7 @@ def register(subparsers) -> None:
     parser.add_argument("--quick", action="store_true", help="smaller counts (the report states them)")
     parser.add_argument("--only", nargs="+", metavar="NAME", default=None,
                         help=f"run only these sections and their upstream stages ({', '.join(SECTIONS)}; "
-                             f"default: {' '.join(DEFAULT_SECTIONS)}: stress runs only when named)")
+                             f"default: {' '.join(DEFAULT_SECTIONS)}: stress and repeats run only when named)")
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="the seed every dataset's and rollout's own seed is derived from (default 0)")
     parser.add_argument("--seeds", type=positive_int, default=1, metavar="K",

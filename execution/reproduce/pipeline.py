@@ -18,7 +18,9 @@ function) and returns what that command wrote, read back from its JSON files. Se
 - ``speed``: generation rate, ITBN decision latency and closed-loop real-time factors, each beside
   its raw limit measured in the same stage;
 - ``stress``: every method's closed loop at each perturbation axis x level and at ``all=1..3``,
-  trained on level-0 and on ``all=1`` demonstrations (:mod:`execution.reproduce.stress_section`).
+  trained on level-0 and on ``all=1`` demonstrations (:mod:`execution.reproduce.stress_section`);
+- ``repeats``: tea recipes that repeat sub-tasks and greetings with up to 2 and 3 prompts, each
+  trained and rolled out with learned perception (:mod:`execution.reproduce.repeats_section`).
 """
 
 from __future__ import annotations
@@ -32,15 +34,17 @@ from typing import Any
 
 import numpy as np
 
+from execution.reproduce import repeats_section
 from execution.reproduce.stages import Stage, StageContext
 from execution.reproduce.stress_section import (build_stress_stages, check_stress_configs, config_classes,
                                                 full_configs, quick_changes)
 from formats.errors import UserError
 from formats.jsonfile import read_json_object
 
-SECTIONS = ("greeting", "drqn", "tea", "speed", "stress")
+SECTIONS = ("greeting", "drqn", "tea", "speed", "stress", "repeats")
 # What ``tlfd reproduce`` without ``--only`` runs: the stress section (hours at its full counts on 2
-# cores: each cell is a closed loop) runs when named, ``--only stress``.
+# cores: each cell is a closed loop) and the repeats section (its own datasets, trainings and
+# closed loops: about an hour and a half) run when named, ``--only stress``, ``--only repeats``.
 DEFAULT_SECTIONS = ("greeting", "drqn", "tea", "speed")
 
 # The full run: the seed tables' sizes (the README's commands).
@@ -79,6 +83,7 @@ FULL: dict[str, dict[str, Any]] = {
     "speed_perception": {"windows": 30, "episodes": 4, "raw_seconds": 3.0},
     "speed_tea_decisions": {"episodes": 1, "raw_seconds": 3.0},
     **full_configs(),
+    **repeats_section.full_configs(),
 }
 
 # --quick: smaller counts (the README's sizes cut so that the whole run aims at 30 minutes on 2 cores).
@@ -110,6 +115,7 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "speed_perception": {"windows": 10, "episodes": 1, "raw_seconds": 2.0},
     "speed_tea_decisions": {"episodes": 1, "raw_seconds": 2.0},
     **quick_changes(),
+    **repeats_section.quick_changes(),
 }
 
 
@@ -128,8 +134,9 @@ def _config_classes() -> dict[tuple[str, str], Any]:
             ("tea_model", "maxent"): FeaturePolicyConfig, ("tea_canonical_model", "features"): ItrConfig,
             ("tea_canonical_model", "maxent"): FeaturePolicyConfig, ("tea_gti", "features"): ItrConfig,
             ("tea_gti", "gti"): GtiConfig}
-    # The stress section's trainings on perturbed data: the same classes as their level-0 stages'.
-    return {**classes, **{key: classes[(level0, key[1])] for key, level0 in config_classes().items()}}
+    # The stress and repeats sections' trainings: the same classes as their counterparts' in the paper sections.
+    others = {**config_classes(), **repeats_section.config_classes()}
+    return {**classes, **{key: classes[(level0, key[1])] for key, level0 in others.items()}}
 
 
 def check_nested_configs(configs: dict[str, dict[str, Any]]) -> None:
@@ -137,6 +144,7 @@ def check_nested_configs(configs: dict[str, dict[str, Any]]) -> None:
     for (stage, name), cls in _config_classes().items():
         _config(cls, configs[stage][name], f"{stage}.{name}")
     check_stress_configs(configs)
+    repeats_section.check_repeats_configs(configs)
 
 
 def derived_seed(seed: int, purpose: str) -> int:
@@ -300,6 +308,7 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
            "tea_model": _tea_model}
     seeds = {task: derived_seed(seed, f"stress_{task}_data") for task in ("greeting", "drqn", "tea")}
     stages += build_stress_stages(c, seed, run, rollout_seed, tea_rollout_seed, seeds)
+    stages += repeats_section.build_repeats_stages(c, derived_seed, seed, run)
     return stages
 
 

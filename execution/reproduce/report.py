@@ -21,13 +21,14 @@ from execution.reproduce.published import DRQN, MSS, PUBLISHED, TRLFD, response_
 from execution.reproduce.code import CodeSnapshot, snapshot
 from execution.reproduce.limits import limit_text, slowest_lines, stage_limit
 from execution.reproduce.stages import Stage, StageRecord, with_upstream
+from execution.reproduce.repeats_section import repeats_figures
 from execution.reproduce.stress_section import stress_figures, stress_plots, stress_tables
 from formats.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
 
 RESULTS_FORMAT = "tlfd-reproduce-results"
 RESULTS_VERSION = 1
 SECTION_PAPERS = {"greeting": TRLFD, "drqn": DRQN, "tea": MSS, "speed": "Speed (this stack)",
-                  "stress": "Stress (perturbations)"}
+                  "stress": "Stress (perturbations)", "repeats": "Repeated events (recipes, several prompts)"}
 # Figures the papers report that no stage of tlfd reproduce measures yet, though a command exists.
 NOT_WIRED = (
     ("greeting", "stress: --observer noisy with TR-LfD's audio confusion matrix (tlfd rollout greeting --confusion)"),
@@ -145,6 +146,18 @@ def table_i_column(stage: StageRecord, section: str, column: str, title: str) ->
             figures.append(_figure(f"trlfd.table_i.{column}.{name}", section, stage,
                                    f"Table I: {title}, response {name}", row["accuracy"], _fraction(row["successes"], row["episodes"]),
                                    data="eval_info.json"))
+    return figures
+
+
+def _repeats_table_i(stage: StageRecord, prefix: str, title: str) -> list[dict[str, Any]]:
+    """A greeting rollout's Table I rows beside TR-LfD's (whose protocol had one prompt)."""
+    figures = []
+    for row in stage.results["table_i"]:
+        name = response_id(row["gaze"], row["gesture"], row["speech"])
+        if row["episodes"]:
+            figures.append(_figure(f"{prefix}.table_i.{name}", "repeats", stage, f"Table I row: {title}, response {name}",
+                                   row["accuracy"], _fraction(row["successes"], row["episodes"]),
+                                   data="eval_info.json", published=f"trlfd.table_i.trlfd.{name}"))
     return figures
 
 
@@ -327,7 +340,8 @@ def speed_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
 
 FIGURES_BY_SECTION: dict[str, Callable[[dict[str, StageRecord]], list[dict[str, Any]]]] = {
     "greeting": greeting_figures, "drqn": drqn_figures, "tea": tea_figures, "speed": speed_figures,
-    "stress": lambda records: stress_figures(records, _figure)}
+    "stress": lambda records: stress_figures(records, _figure),
+    "repeats": lambda records: repeats_figures(records, _figure, _fraction, _repeats_table_i)}
 
 
 def collect(records: dict[str, StageRecord], stages: Sequence[Stage], sections: Sequence[str], counts: str,
