@@ -263,7 +263,7 @@ def repeats_figures(records: dict[str, StageRecord], figure: Any, fraction: Any,
         for when, (won, of) in sorted(record.results.get("by_answer", {}).items()):
             figures.append(figure(f"repeats.greeting.{prompts}prompts.answered.{when.replace(' ', '_')}", "repeats",
                                   record, f"greeting with up to {prompts} prompts: participants who answered "
-                                  f"{'never' if when == 'none' else 'after the ' + when}", won / of,
+                                  f"{'never' if when == 'none' else 'after the ' + when.replace('sd', 'SD')}", won / of,
                                   fraction(won, of), data="eval_info.json"))
     return figures
 
