@@ -71,6 +71,29 @@ def demonstrated_counts(episodes) -> dict[str, int]:
     return dict(sorted(counts.items()))
 
 
+def instance_requirements(episodes) -> dict[str, dict[str, dict[str, int]]]:
+    """For each later instance of a repeated sub-task (its k-th, k >= 2: a recipe's second sugar),
+    the fewest times each other sub-task had been done when that instance began, over the
+    demonstrations: ``{"add_sugar": {"2": {"add_water": 1, "stir": 1, ...}}}``. What every
+    demonstration had done first, as the held-out score's demonstrated partial order
+    (:func:`learning.policies.feature_state.allowed_choices`), but for instances: a second spoonful
+    looks like the first in the frames (the sugar dissolves), so which instance may come next is
+    told by the counts alone."""
+    needs: dict[str, dict[str, dict[str, int]]] = {}
+    for episode in episodes:
+        done: dict[str, int] = {}
+        for segment in sorted(episode.segments, key=lambda s: (s.start_s, s.end_s)):
+            k = done.get(segment.label, 0) + 1
+            if k >= 2:
+                before = {label: n for label, n in done.items() if label != segment.label}
+                prior = needs.setdefault(segment.label, {}).get(str(k))
+                if prior is not None:
+                    before = {label: min(n, prior[label]) for label, n in before.items() if label in prior}
+                needs[segment.label][str(k)] = dict(sorted(before.items()))
+            done[segment.label] = k
+    return dict(sorted(needs.items()))
+
+
 def shortest_durations(episodes) -> dict[str, float]:
     """Each sub-task's shortest labelled duration in the demonstrations, seconds."""
     shortest: dict[str, float] = {}
@@ -317,12 +340,18 @@ class FeaturePolicy(SubtaskVisualPolicy):
     def allowed(self, done: np.ndarray) -> np.ndarray:
         """Which sub-tasks it may choose, as the training demonstrations did them: a demonstrated one,
         each as many times as a demonstration did it (once, unless a recipe repeats it; not once more
-        than it saw done), and a terminal one only once it saw every other demonstrated sub-task done
-        that many times (none left: any demonstrated one)."""
+        than it saw done), a repeat only once it saw done what every demonstration had done before
+        that instance (model.json's ``instance_requires``), and a terminal one only once it saw every
+        other demonstrated sub-task done that many times (none left: any demonstrated one)."""
         demonstrated = np.array([label in self.record["demonstrated"] for label in self.labels])
         terminal = np.array([label in self.record["terminal"] for label in self.labels])
         repeats = self.repeats
         allowed = demonstrated & (done < repeats)
+        index = {label: k for k, label in enumerate(self.labels)}
+        for label, instances in self.record.get("instance_requires", {}).items():
+            need = instances.get(str(int(done[index[label]]) + 1)) if label in index else None
+            if need and not all(other in index and done[index[other]] >= n for other, n in need.items()):
+                allowed[index[label]] = False
         if not np.all(done[demonstrated & ~terminal] >= repeats[demonstrated & ~terminal]):
             allowed &= ~terminal
         return allowed if allowed.any() else demonstrated
@@ -415,6 +444,15 @@ class FeaturePolicy(SubtaskVisualPolicy):
         if not (isinstance(repeats, dict) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 1
                                                   for n in repeats.values())):
             raise ModelError(f"{path}: 'repeats' must map sub-tasks to how many times a demonstration did them (>= 1)")
+        requires = record.get("instance_requires", {})
+        if not (isinstance(requires, dict) and all(
+                isinstance(instances, dict) and all(
+                    isinstance(k, str) and k.isdigit() and isinstance(need, dict) and all(
+                        isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in need.values())
+                    for k, need in instances.items())
+                for instances in requires.values())):
+            raise ModelError(f"{path}: 'instance_requires' must map sub-tasks to instances ('2', ...) to the "
+                             "times each other sub-task was done first (>= 1)")
         durations = record.get("durations_s", {})
         if not (isinstance(durations, dict) and all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in durations.values())):
@@ -452,7 +490,8 @@ class FeaturePolicy(SubtaskVisualPolicy):
             "demonstrated": [label for label in data.features.labels
                              if any(s.label == label for e in episodes for s in e.segments)],
             # A recipe's repeats (the most times a demonstration did each one), when any sub-task repeats.
-            **({"repeats": counts} if any(n > 1 for n in counts.values()) else {}),
+            **({"repeats": counts, "instance_requires": instance_requirements(episodes)}
+               if any(n > 1 for n in counts.values()) else {}),
             "features": fitted["features"], "ranking": fitted["ranking"],
             "training": {**data.info, "test_groups": split.get("test", []), "train_groups": split.get("train", [])}})
         if report is not None:

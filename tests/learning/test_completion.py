@@ -142,3 +142,27 @@ def test_the_demonstrations_counts_are_the_most_times_one_demonstration_did_each
 
     assert demonstrated_counts([episode("pour", "stir", "stir", "finish"), episode("pour", "stir", "finish")]) == {
         "finish": 1, "pour": 1, "stir": 2}
+
+
+def test_a_later_instance_waits_for_what_every_demonstration_had_done_before_it():
+    from learning.policies.feature_policy import instance_requirements
+
+    def episode(*labels):
+        return Episode(0, Path("/nowhere"), tuple(Segment(label, "robot", k, k + 0.5, 10 * k, 10 * k + 5)
+                                                  for k, label in enumerate(labels)), {})
+
+    needs = instance_requirements([episode("pour", "sugar", "stir", "sugar", "stir", "finish"),
+                                   episode("sugar", "stir", "sugar", "pour", "stir", "finish")])
+    # Before the second sugar: one stir in both (pour in only one); before the second stir: both sugars and pour.
+    assert needs == {"stir": {"2": {"pour": 1, "sugar": 2}}, "sugar": {"2": {"stir": 1}}}
+    assert instance_requirements([episode("pour", "stir", "finish")]) == {}  # nothing repeats: nothing to wait for
+
+    policy = _policy({"pour": 0.9, "stir": 0.9, "finish": 0.9})
+    policy.record["repeats"] = {"pour": 2, "stir": 1, "finish": 1}
+    policy.record["instance_requires"] = {"pour": {"2": {"stir": 1}}}
+    pour = LABELS.index("pour")
+    assert policy.allowed(np.array([0.0, 0.0, 0.0]))[pour]  # the first pour waits for nothing
+    assert not policy.allowed(np.array([1.0, 0.0, 0.0]))[pour]  # the second waits for the stir
+    assert policy.allowed(np.array([1.0, 1.0, 0.0]))[pour]
+    del policy.record["instance_requires"]
+    assert policy.allowed(np.array([1.0, 0.0, 0.0]))[pour]  # without the rule the count alone allows it
