@@ -122,3 +122,9 @@ def test_the_repeats_section_runs_end_to_end(tmp_path):
     assert not (out / "stages" / "repeats_tea_two_sugars_15_data").exists()  # its rollouts were 0: left out
     record = json.loads((out / "stages" / "repeats_tea_double_stir_5_rollout" / "stage.json").read_text())
     assert record["results"]["recipe"] == "double_stir" and record["results"]["counts"]["stir"] == 2
+
+
+def test_the_recipes_pages_table_holds_only_numbers_of_its_results_json():
+    from execution.reproduce import readme
+
+    assert readme.check_table(Path(__file__).resolve().parents[2] / "docs" / "recipes.md") == []
