@@ -95,12 +95,12 @@ def test_a_wrong_config_of_the_section_is_a_one_line_error(tmp_path, capsys, con
 
 
 TINY = {
-    **{f"{p}_data": {"episodes": 3, "width": 32, "height": 32} for p, _, _ in repeats_section.tea_names()},
+    **{f"{p}_data": {"episodes": 4, "width": 32, "height": 32} for p, _, _ in repeats_section.tea_names()},
     **{f"{p}_model": {"features": {"epochs": 1, "gcn_epochs": 2, "spatial_epochs": 2, "threads": 1}}
        for p, _, _ in repeats_section.tea_names()},
     **{f"{p}_rollout": {"episodes": 0} for p, _, _ in repeats_section.tea_names()},
     "repeats_tea_double_stir_5_rollout": {"episodes": 1, "time_limit_s": 120.0},
-    **{f"{p}_data": {"sessions": 6, "participants": 2, "width": 64, "height": 48}
+    **{f"{p}_data": {"sessions": 9, "participants": 3, "width": 64, "height": 48}
        for p, _ in repeats_section.greeting_names()},
     **{f"{p}_model": {"srl": {"epochs": 1}} for p, _ in repeats_section.greeting_names()},
     "repeats_greeting_2prompts_rollout": {"episodes": 0},
