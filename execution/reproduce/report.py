@@ -140,25 +140,27 @@ def table_i_column(stage: StageRecord, section: str, column: str, title: str) ->
     successes = round(a["pc_success"] * a["n_episodes"] / 100)
     figures = [_figure(f"trlfd.table_i.{column}.all", section, stage, f"Table I: {title}, total",
                        successes / a["n_episodes"], _fraction(successes, a["n_episodes"]), data="eval_info.json")]
+    return figures + table_i_rows(stage, section, f"trlfd.table_i.{column}", f"Table I: {title}")
+
+
+def table_i_rows(stage: StageRecord, section: str, prefix: str, title: str,
+                 published: str | None = None) -> list[dict[str, Any]]:
+    """A figure ``PREFIX.RESPONSE`` for each response combination of a greeting rollout's Table I that
+    had episodes; ``published``: the prefix of the published rows to set beside them (default: the
+    figure's own id)."""
+    figures = []
     for row in stage.results["table_i"]:
         name = response_id(row["gaze"], row["gesture"], row["speech"])
         if row["episodes"]:
-            figures.append(_figure(f"trlfd.table_i.{column}.{name}", section, stage,
-                                   f"Table I: {title}, response {name}", row["accuracy"], _fraction(row["successes"], row["episodes"]),
-                                   data="eval_info.json"))
+            figures.append(_figure(f"{prefix}.{name}", section, stage, f"{title}, response {name}", row["accuracy"],
+                                   _fraction(row["successes"], row["episodes"]), data="eval_info.json",
+                                   published=f"{published}.{name}" if published else None))
     return figures
 
 
 def _repeats_table_i(stage: StageRecord, prefix: str, title: str) -> list[dict[str, Any]]:
     """A greeting rollout's Table I rows beside TR-LfD's (whose protocol had one prompt)."""
-    figures = []
-    for row in stage.results["table_i"]:
-        name = response_id(row["gaze"], row["gesture"], row["speech"])
-        if row["episodes"]:
-            figures.append(_figure(f"{prefix}.table_i.{name}", "repeats", stage, f"Table I row: {title}, response {name}",
-                                   row["accuracy"], _fraction(row["successes"], row["episodes"]),
-                                   data="eval_info.json", published=f"trlfd.table_i.trlfd.{name}"))
-    return figures
+    return table_i_rows(stage, "repeats", f"{prefix}.table_i", f"Table I row: {title}", published="trlfd.table_i.trlfd")
 
 
 def drqn_figures(records: dict[str, StageRecord]) -> list[dict[str, Any]]:
