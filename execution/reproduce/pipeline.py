@@ -305,7 +305,7 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                             estimate_s=300 * decisions["episodes"]))
     run = {"greeting_data": _greeting_data, "drqn_data": _drqn_data, "tea_data": _tea_data,
            "greeting_model": _greeting_model, "greeting_reactive": _greeting_reactive, "drqn_model": _drqn_model,
-           "tea_model": _tea_model}
+           "tea_model": _tea_model, "greeting_rollout": _greeting_rollout}
     seeds = {task: derived_seed(seed, f"stress_{task}_data") for task in ("greeting", "drqn", "tea")}
     stages += build_stress_stages(c, seed, run, rollout_seed, tea_rollout_seed, seeds)
     stages += repeats_section.build_repeats_stages(c, derived_seed, seed, run)
@@ -341,7 +341,7 @@ def _greeting_data(context: StageContext) -> dict[str, Any]:
     c = context.config
     metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
                               seed=context.seed, executor=context.executor, width=c["width"], height=c["height"],
-                              perturb=_perturb("greeting", c))
+                              max_prompts=c.get("max_prompts", 1), perturb=_perturb("greeting", c))
     return _dataset_summary(metas, "participant")
 
 
@@ -368,7 +368,7 @@ def _tea_data(context: StageContext) -> dict[str, Any]:
     c = context.config
     metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, executor=context.executor,
                          width=c["width"], height=c["height"], order=c["order"], demonstrators=c["demonstrators"],
-                         subtasks=c["subtasks"], perturb=_perturb("tea", c))
+                         subtasks=c.get("subtasks"), perturb=_perturb("tea", c), recipe=c.get("recipe"))
     return _dataset_summary(metas, "demonstrator")
 
 
@@ -428,7 +428,17 @@ def _greeting_rollout(context: StageContext) -> dict[str, Any]:
                    width=c["width"], height=c["height"], report=context.report)
     timing = read_json_object(context.folder / "timing.json", UserError)
     return {"policy": info["policy"], "observer": info["observer"], "aggregated": info["aggregated"],
-            "table_i": info["table_i"], "eval_s": timing["eval_s"]}
+            "table_i": info["table_i"], "by_answer": by_answer(info["per_episode"]), "eval_s": timing["eval_s"]}
+
+
+def by_answer(per_episode: list[dict[str, Any]]) -> dict[str, list[int]]:
+    """Successes and rollouts by when the participant answered: ``sd``, ``prompt K`` or ``none``."""
+    table: dict[str, list[int]] = {}
+    for episode in per_episode:
+        row = table.setdefault(episode.get("responded_to") or "none", [0, 0])
+        row[0] += bool(episode["success"])
+        row[1] += 1
+    return table
 
 
 def _drqn_model(context: StageContext) -> dict[str, Any]:

@@ -53,8 +53,8 @@ def greeting_names() -> list[tuple[str, int]]:
 def full_configs() -> dict[str, dict[str, Any]]:
     configs: dict[str, dict[str, Any]] = {}
     for prefix, recipe, n in tea_names():
-        configs[f"{prefix}_data"] = {"recipe": recipe, "episodes": EPISODES_FOR[n], "demonstrators": 4,
-                                     "width": 112, "height": 112}
+        configs[f"{prefix}_data"] = {"recipe": recipe, "order": "varied", "episodes": EPISODES_FOR[n],
+                                     "demonstrators": 4, "width": 112, "height": 112}
         configs[f"{prefix}_model"] = {"features": {}, "maxent": {}}
         configs[f"{prefix}_rollout"] = {"episodes": 30, "time_limit_s": 300.0}
     for prefix, prompts in greeting_names():
@@ -110,8 +110,9 @@ def check_repeats_configs(configs: dict[str, dict[str, Any]]) -> None:
 
 
 def build_repeats_stages(c: dict[str, dict[str, Any]], derived_seed: Any, seed: int, run: dict[str, Any]) -> list[Stage]:
-    """The section's stages. ``run`` holds the pipeline's stage functions for the trainings
-    (``tea_model``, ``greeting_model``); ``derived_seed``
+    """The section's stages. ``run`` holds the pipeline's stage functions for the datasets, the
+    trainings and the greeting's closed loop (``tea_data``, ``greeting_data``, ``tea_model``,
+    ``greeting_model``, ``greeting_rollout``); ``derived_seed``
     the pipeline's seed of a purpose, so that every dataset and rollout here has seeds of its own."""
     size = "--width {width} --height {height}"
     stages: list[Stage] = []
@@ -121,7 +122,7 @@ def build_repeats_stages(c: dict[str, dict[str, Any]], derived_seed: Any, seed: 
             continue
         data_seed, rollout_seed = derived_seed(seed, f"{prefix}_data"), derived_seed(seed, f"repeats_tea_{recipe}_rollouts")
         stages += [
-            Stage(f"{prefix}_data", "repeats", _recipe_data, data, data_seed,
+            Stage(f"{prefix}_data", "repeats", run["tea_data"], data, data_seed,
                   f"tlfd generate tea --recipe {data['recipe']} --order varied --episodes {data['episodes']} "
                   f"--seed {data_seed} {size.format(**data)} --out stages/{prefix}_data/data",
                   estimate_s=17 * data["episodes"]),
@@ -140,7 +141,7 @@ def build_repeats_stages(c: dict[str, dict[str, Any]], derived_seed: Any, seed: 
             continue
         data_seed, rollout_seed = derived_seed(seed, f"{prefix}_data"), derived_seed(seed, "repeats_greeting_rollouts")
         stages += [
-            Stage(f"{prefix}_data", "repeats", _prompts_data, data, data_seed,
+            Stage(f"{prefix}_data", "repeats", run["greeting_data"], data, data_seed,
                   f"tlfd generate greeting --max-prompts {data['max_prompts']} --episodes {data['sessions']} "
                   f"--participants {data['participants']} --seed {data_seed} {size.format(**data)} "
                   f"--out stages/{prefix}_data/data", estimate_s=2.8 * data["sessions"]),
@@ -148,7 +149,7 @@ def build_repeats_stages(c: dict[str, dict[str, Any]], derived_seed: Any, seed: 
                   {**c[f"{prefix}_model"], "data": f"{prefix}_data"}, 0,
                   f"tlfd train greeting --perception srl --data stages/{prefix}_data/data "
                   f"--out stages/{prefix}_model/model", (f"{prefix}_data",), estimate_s=6 * data["sessions"]),
-            Stage(f"{prefix}_rollout", "repeats", _prompts_rollout,
+            Stage(f"{prefix}_rollout", "repeats", run["greeting_rollout"],
                   {**rollout, "observer": "learned", "model": f"{prefix}_model", "width": data["width"],
                    "height": data["height"]}, rollout_seed,
                   f"tlfd rollout greeting --model stages/{prefix}_model/model --episodes {rollout['episodes']} "
@@ -159,41 +160,7 @@ def build_repeats_stages(c: dict[str, dict[str, Any]], derived_seed: Any, seed: 
 
 
 # ---------------------------------------------------------------------------------------------
-# the stages' own functions (the trainings are the pipeline's)
-
-
-def _recipe_data(context: StageContext) -> dict[str, Any]:
-    from sim.tasks.tea.dataset import generate_tea
-
-    c = context.config
-    metas = generate_tea(context.folder / "data", c["episodes"], seed=context.seed, executor=context.executor,
-                         width=c["width"], height=c["height"], order="varied", demonstrators=c["demonstrators"],
-                         recipe=c["recipe"])
-    return {"episodes": len(metas), "successful": sum(bool(m.get("success", True)) for m in metas),
-            "frames": sum(m["frames"] for m in metas), "duration_s": sum(m["duration_s"] for m in metas),
-            "steps": [m.get("steps") for m in metas]}
-
-
-def _prompts_data(context: StageContext) -> dict[str, Any]:
-    from sim.tasks.greeting.dataset import generate_greeting
-
-    c = context.config
-    metas = generate_greeting(context.folder / "data", c["sessions"], participants=c["participants"],
-                              seed=context.seed, executor=context.executor, width=c["width"], height=c["height"],
-                              max_prompts=c["max_prompts"])
-    return {"episodes": len(metas), "successful": sum(bool(m.get("success", True)) for m in metas),
-            "frames": sum(m["frames"] for m in metas), "duration_s": sum(m["duration_s"] for m in metas)}
-
-
-def _prompts_rollout(context: StageContext) -> dict[str, Any]:
-    from execution.rollout import rollout
-
-    c = context.config
-    info = rollout("greeting", context.upstream[c["model"]].folder / "model", c["episodes"], context.folder,
-                   seed=context.seed, executor=context.executor, observer="learned", width=c["width"],
-                   height=c["height"], report=context.report)
-    return {"policy": info["policy"], "observer": info["observer"], "aggregated": info["aggregated"],
-            "table_i": info["table_i"], "by_answer": by_answer(info["per_episode"])}
+# the recipe closed loop (the datasets, trainings and greeting loops are the pipeline's stages)
 
 
 def counts_right(episode: dict[str, Any], counts: dict[str, int]) -> bool:
@@ -261,18 +228,8 @@ def repeats_figures(records: dict[str, StageRecord], figure: Any, fraction: Any,
         figures += table_i_rows(record, f"repeats.greeting.{prompts}prompts",
                                 f"greeting with up to {prompts} prompts (ITBN-RM, learned perception)")
         for when, (won, of) in sorted(record.results.get("by_answer", {}).items()):
+            answered = {"none": "never", "sd": "after the SD"}.get(when, f"after {when}")  # "after prompt 2"
             figures.append(figure(f"repeats.greeting.{prompts}prompts.answered.{when.replace(' ', '_')}", "repeats",
                                   record, f"greeting with up to {prompts} prompts: participants who answered "
-                                  f"{'never' if when == 'none' else 'after the ' + when.replace('sd', 'SD')}", won / of,
-                                  fraction(won, of), data="eval_info.json"))
+                                  f"{answered}", won / of, fraction(won, of), data="eval_info.json"))
     return figures
-
-
-def by_answer(per_episode: list[dict[str, Any]]) -> dict[str, list[int]]:
-    """Successes and rollouts by when the participant answered: ``sd``, ``prompt K`` or ``none``."""
-    table: dict[str, list[int]] = {}
-    for episode in per_episode:
-        row = table.setdefault(episode.get("responded_to") or "none", [0, 0])
-        row[0] += bool(episode["success"])
-        row[1] += 1
-    return table

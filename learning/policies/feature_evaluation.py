@@ -15,7 +15,8 @@ from formats.dataset import Episode
 from formats.errors import DatasetError
 from learning.demonstrations import load_dataset
 from learning.perception.modeling_itr import FeatureModel
-from learning.policies.feature_policy import POLICIES_FILE, load_policies
+from learning.policies.feature_policy import (POLICIES_FILE, demonstrated_counts, instance_requirements,
+                                              load_policies)
 from learning.policies.feature_state import all_decisions, allowed_choices, demonstrated_precedence
 
 
@@ -42,8 +43,11 @@ def evaluate_policies(model_dir: Path, episodes: Sequence[Episode], frame_loss: 
     chosen = {name: policy.probabilities(decisions.states(features)).argmax(axis=1)
               for name, policy in scorers.items()}
     train_ids = set(model.record["split"]["train_episodes"])
-    before = demonstrated_precedence([e for e in episodes if e.index in train_ids], model.labels)
-    allowed = allowed_choices(decisions, before)
+    training = [e for e in episodes if e.index in train_ids]
+    before = demonstrated_precedence(training, model.labels)
+    counts = demonstrated_counts(training)  # a recipe's repeats: the second sugar is allowed, in its turn
+    allowed = allowed_choices(decisions, before, model.labels, [counts.get(label, 1) for label in model.labels],
+                              instance_requirements(training, first=1))
     rows = np.arange(len(decisions))
     if has_gti:  # a GTI-like baseline's model: its choices on the same decisions
         from learning.policies.gti.modeling_gti import GtiPolicy, gti_choices

@@ -71,10 +71,11 @@ def demonstrated_counts(episodes) -> dict[str, int]:
     return dict(sorted(counts.items()))
 
 
-def instance_requirements(episodes) -> dict[str, dict[str, dict[str, int]]]:
-    """For each later instance of a repeated sub-task (its k-th, k >= 2: a recipe's second sugar),
-    the fewest times each other sub-task had been done when that instance began, over the
-    demonstrations: ``{"add_sugar": {"2": {"add_water": 1, "stir": 1, ...}}}``. What every
+def instance_requirements(episodes, first: int = 2) -> dict[str, dict[str, dict[str, int]]]:
+    """For each later instance of a repeated sub-task (its k-th, k >= ``first``, 2 unless the first
+    instances are asked for too: a recipe's second sugar), the fewest times each other sub-task had
+    been done when that instance began, over the demonstrations that have it:
+    ``{"add_sugar": {"2": {"add_water": 1, "stir": 1, ...}}}``. What every
     demonstration had done first, as the held-out score's demonstrated partial order
     (:func:`learning.policies.feature_state.allowed_choices`), but for instances: a second spoonful
     looks like the first in the frames (the sugar dissolves), so which instance may come next is
@@ -84,7 +85,7 @@ def instance_requirements(episodes) -> dict[str, dict[str, dict[str, int]]]:
         done: dict[str, int] = {}
         for segment in sorted(episode.segments, key=lambda s: (s.start_s, s.end_s)):
             k = done.get(segment.label, 0) + 1
-            if k >= 2:
+            if k >= first:
                 before = {label: n for label, n in done.items() if label != segment.label}
                 prior = needs.setdefault(segment.label, {}).get(str(k))
                 if prior is not None:

@@ -141,13 +141,17 @@ def accuracy(policy, decisions: Decisions, features: Sequence[int]) -> float:
 
 
 def demonstrated_precedence(episodes: Sequence[Episode], labels: Sequence[str]) -> np.ndarray:
-    """``before[a, b]``: sub-task a came before sub-task b in every one of ``episodes``."""
+    """``before[a, b]``: sub-task a's first instance came before sub-task b's first in every one of
+    ``episodes`` (where a sub-task repeats, its later instances are :func:`allowed_choices`'s
+    ``requires``)."""
     before = np.ones((len(labels), len(labels)), dtype=bool)
     np.fill_diagonal(before, False)
     for episode in episodes:
         order = [labels.index(s.label) for s in sorted(episode.segments, key=lambda s: s.start_frame)
                  if s.label in labels]
-        rank = {label: k for k, label in enumerate(order)}
+        rank: dict[int, int] = {}
+        for k, label in enumerate(order):
+            rank.setdefault(label, k)
         for a in range(len(labels)):
             for b in range(len(labels)):
                 if a != b and not (a in rank and b in rank and rank[a] < rank[b]):
@@ -155,16 +159,38 @@ def demonstrated_precedence(episodes: Sequence[Episode], labels: Sequence[str]) 
     return before
 
 
-def allowed_choices(decisions: Decisions, before: np.ndarray) -> np.ndarray:
-    """``(n, actions)``: which sub-tasks each decision could take by the demonstrated partial order:
-    not done yet, and every sub-task that preceded it in every demonstration done."""
-    allowed = np.zeros((len(decisions), len(before)), dtype=bool)
-    done: set[int] = set()
+def allowed_choices(decisions: Decisions, before: np.ndarray, labels: Sequence[str] = (),
+                    repeats: Sequence[int] | None = None,
+                    requires: dict[str, dict[str, dict[str, int]]] | None = None) -> np.ndarray:
+    """``(n, actions)``: which sub-tasks each decision could take by the demonstrated partial order.
+
+    A sub-task may be taken while fewer of it are done than the most one demonstration did
+    (``repeats``, by label index; once each when None). Its first instance needs every sub-task
+    that preceded it in every demonstration done (``before``) and, of the sub-tasks that repeat,
+    as many as every demonstration had done by then (the recipe's last step waits for the second
+    stir); a later instance (a recipe's second sugar) needs what every demonstration had done
+    before it. ``requires`` gives those counts by label name and instance ("1", "2", ...:
+    :func:`learning.policies.feature_policy.instance_requirements` with ``first=1``)."""
+    n = len(before)
+    most = np.ones(n, dtype=int) if repeats is None else np.asarray(repeats, dtype=int)
+    index = {label: k for k, label in enumerate(labels)}
+    later = {index[label]: {int(k): {index[a]: c for a, c in need.items() if a in index}
+                            for k, need in instances.items()}
+             for label, instances in (requires or {}).items() if label in index}
+    allowed = np.zeros((len(decisions), n), dtype=bool)
+    done = np.zeros(n, dtype=int)
     last_episode = None
     for k, (episode, action) in enumerate(zip(decisions.episodes, decisions.actions)):
         if episode != last_episode:
-            done, last_episode = set(), episode
-        for b in range(len(before)):
-            allowed[k, b] = b not in done and all(a in done for a in np.nonzero(before[:, b])[0])
-        done.add(int(action))
+            done[:], last_episode = 0, episode
+        for b in range(n):
+            if done[b] >= most[b]:
+                continue
+            need = later.get(b, {}).get(int(done[b]) + 1, {})
+            if done[b] == 0:
+                allowed[k, b] = (all(done[a] > 0 for a in np.nonzero(before[:, b])[0])
+                                 and all(done[a] >= c for a, c in need.items() if most[a] > 1))
+            else:
+                allowed[k, b] = all(done[a] >= c for a, c in need.items())
+        done[int(action)] += 1
     return allowed

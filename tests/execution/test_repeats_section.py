@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from execution.cli import main
-from execution.reproduce import repeats_section
+from execution.reproduce import pipeline, repeats_section
 from execution.reproduce.pipeline import DEFAULT_SECTIONS, build_stages, stage_configs
 from execution.reproduce.report import FIGURES_BY_SECTION
 from execution.reproduce.stages import StageRecord
@@ -52,7 +52,7 @@ def test_a_recipe_count_is_right_only_when_every_counted_sub_task_is():
 def test_late_answers_are_counted_by_the_prompt_they_followed():
     episodes = [{"responded_to": "sd", "success": True}, {"responded_to": "prompt 3", "success": True},
                 {"responded_to": "prompt 3", "success": False}, {"responded_to": None, "success": True}]
-    assert repeats_section.by_answer(episodes) == {"sd": [1, 1], "prompt 3": [1, 2], "none": [1, 1]}
+    assert pipeline.by_answer(episodes) == {"sd": [1, 1], "prompt 3": [1, 2], "none": [1, 1]}
 
 
 def _record(name: str, results: dict) -> StageRecord:
@@ -77,6 +77,7 @@ def test_its_figures_give_counts_intervals_and_the_papers_one_prompt_rows():
     row = figures["repeats.greeting.3prompts.table_i.gaze"]
     assert row["published"] == pytest.approx(0.944) and "5/6" in row["ours_text"]
     assert figures["repeats.greeting.3prompts.answered.prompt_3"]["ours"] == 1.0
+    assert figures["repeats.greeting.3prompts.answered.prompt_3"]["figure"].endswith("answered after prompt 3")
     assert "never" in figures["repeats.greeting.3prompts.answered.none"]["figure"]
     assert "repeats.tea.double_stir.5.closed_loop" not in figures  # a stage not run gives no figure
 

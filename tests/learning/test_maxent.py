@@ -85,3 +85,41 @@ def test_the_allowed_choices_follow_the_demonstrated_partial_order():
         [False, False, True, False, False],
         [False, False, False, False, True],
     ]
+
+
+def test_a_repeated_sub_task_is_allowed_again_in_its_turn_and_no_more_often_than_demonstrated():
+    from types import SimpleNamespace
+
+    from learning.policies.feature_policy import demonstrated_counts, instance_requirements
+    from learning.policies.feature_state import Decisions, allowed_choices, demonstrated_precedence
+
+    labels = ["water", "sugar", "stir", "off"]
+
+    def episode(order):
+        return SimpleNamespace(segments=[SimpleNamespace(label=x, start_frame=10 * k, start_s=k, end_s=k + 0.5)
+                                         for k, x in enumerate(order)])
+
+    # two_sugars as its demonstrations vary it: each sugar followed by a stir, the second after the first stir.
+    demos = [episode(["water", "sugar", "stir", "sugar", "stir", "off"]),
+             episode(["sugar", "water", "stir", "sugar", "stir", "off"])]
+    before = demonstrated_precedence(demos, labels)
+    # First instances: the first sugar came before the first stir in both, though the last stir came last.
+    assert before[1, 2] and not before[2, 1] and not before[0, 1]
+    counts = demonstrated_counts(demos)
+    assert counts == {"off": 1, "stir": 2, "sugar": 2, "water": 1}
+    # One held-out episode: water, sugar, stir, sugar, stir, off.
+    actions = np.array([0, 1, 2, 1, 2, 3])
+    decisions = Decisions(np.zeros((6, 1)), np.zeros((6, 1)), actions, np.zeros(6, dtype=int))
+    allowed = allowed_choices(decisions, before, labels, [counts[label] for label in labels],
+                              instance_requirements(demos, first=1))
+    assert allowed.tolist() == [
+        [True, True, False, False],
+        [False, True, False, False],
+        [False, False, True, False],  # after water and a sugar: the first stir, not yet the second sugar
+        [False, True, False, False],  # the second sugar, now that a stir is done; not yet the end
+        [False, False, True, False],  # the second stir; no third sugar
+        [False, False, False, True],
+    ]
+    # As before, when nothing repeats (one of each): the same decisions never allow a second sugar.
+    once = allowed_choices(decisions, before)
+    assert not once[3, 1]
