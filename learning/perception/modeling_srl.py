@@ -34,6 +34,7 @@ from learning.observations import OBSERVATION_CLASSES
 from learning.perception.labels import window_class
 from learning.perception.observer import Observer
 from learning.perception.window import PerceptionWindow
+from learning.threads import torch_threads
 
 FORMAT = "tlfd-srl"
 VERSION = 1
@@ -180,7 +181,8 @@ class SrlPerception:
         flow = window_flow(frames, spec.size, self.flows)[None]
         audio = window.audio if window.audio is not None else np.zeros(0, np.float32)
         spectrogram = window_spectrogram(audio, len(frames), spec)[None, :, None]
-        video, sound = self.probabilities(flow, spectrogram)
+        with torch_threads(1):  # one window at a time, in a process per episode (learning.threads)
+            video, sound = self.probabilities(flow, spectrogram)
         return OBSERVATION_CLASSES[int(self.fuse(video, sound)[0])], video[0], sound[0]
 
     # -- on disk ---------------------------------------------------------------------------------

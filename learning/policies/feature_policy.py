@@ -27,26 +27,11 @@ from learning.policies.feature_state import Decisions, accuracy, concatenate_dec
 from learning.policies.maxent.configuration_maxent import FeaturePolicyConfig, MaxEntConfig
 from learning.policies.maxent.fit import MaxEntPolicy, fit_maxent
 from learning.policies.pretrained import CameraFrames, Decision, PolicySnapshot, TrainingData, VisualPolicy
+from learning.threads import torch_threads
 
 FORMAT = "tlfd-feature-policy"
 VERSION = 1
 PREVIEW_FRAMES = 8  # frames of a decision's clip shown in a recording
-
-
-class _OneThread:
-    """The backbone on one torch thread while the block runs: the loop runs one episode per process,
-    and small convolutions on two threads beside a simulator only spin."""
-
-    def __enter__(self):
-        import torch
-
-        self.before = torch.get_num_threads()
-        torch.set_num_threads(1)
-
-    def __exit__(self, *exc):
-        import torch
-
-        torch.set_num_threads(self.before)
 
 
 def terminal_subtasks(episodes) -> list[str]:
@@ -296,7 +281,7 @@ class FeaturePolicy(SubtaskVisualPolicy):
 
     def clip_rows(self, clip: np.ndarray) -> np.ndarray:
         """The backbone's reduced map ``(T, B)`` of a clip, the first frame seen as background."""
-        with _OneThread():
+        with torch_threads(1):  # the backbone beside the simulator, one process an episode
             return self.model.reduced_map(clip, self._background)
 
     def state(self, rows: np.ndarray, done: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

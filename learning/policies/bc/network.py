@@ -35,14 +35,10 @@ def fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_acti
            patience: int = 20, max_epochs: int = 2000) -> BcPolicy:
     """Behaviour cloning as the paper ran it: 70% of the demonstrations to train on, 30% to validate,
     Adam, stopped when the validation loss has not fallen for ``patience`` epochs (the best weights kept)."""
-    import torch
+    from learning.threads import torch_threads
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # a small network: more threads only spin against each other
-    try:
+    with torch_threads(1):  # a small network: more threads only spin against each other
         return _fit_bc(states, actions, episodes, n_actions, seed, patience, max_epochs)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _fit_bc(states: np.ndarray, actions: np.ndarray, episodes: np.ndarray, n_actions: int, seed: int,

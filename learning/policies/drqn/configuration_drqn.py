@@ -98,7 +98,8 @@ class DrqnConfig(ConfigFile):
     test_fraction: float = 0.25
     split_seed: int = 0
     seed: int = 0
-    # torch threads while training and deciding (ours: a two-core CPU).
+    # torch threads while `tlfd train` trains (ours: a two-core CPU). A leave-one-out fold and the
+    # loop's decisions run on one: each runs in a worker process beside others (learning.threads).
     threads: int = 2
 
     def __post_init__(self) -> None:

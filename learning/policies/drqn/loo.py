@@ -39,6 +39,7 @@ from learning.policies.factory import model_type
 from learning.policies.drqn.modeling_drqn import (
     DrqnModel, best_admissible, dataset_windows, fit_drqn, max_prompts_in, q_values,
 )
+from learning.threads import torch_threads
 
 
 def score_decisions(network, windows: Sequence[ListeningWindow], max_prompts: int) -> dict[str, Any]:
@@ -163,7 +164,15 @@ def _dataset(data_dir: str | Path, task: str) -> Any:
 
 def run_fold(model_dir: str, data_dir: str, group: str, progress: bool = False) -> dict[str, Any]:
     """One fold, as an executor's job: the DRQN of ``model_dir``'s configuration trained on every
-    participant of ``data_dir`` but ``group``, scored at ``group``'s decision points."""
+    participant of ``data_dir`` but ``group``, scored at ``group``'s decision points. It trains and
+    scores on one torch thread, however many folds run at once (:mod:`learning.threads`): two
+    folds on two threads each spin against each other on two cores, and a fold's figures must not
+    depend on the number of workers."""
+    with torch_threads(1):
+        return _run_fold(model_dir, data_dir, group, progress)
+
+
+def _run_fold(model_dir: str, data_dir: str, group: str, progress: bool) -> dict[str, Any]:
     began = time.perf_counter()
     config = saved_config(model_dir)
     key = (str(Path(data_dir).resolve()), json.dumps(config.to_dict(), sort_keys=True))
@@ -177,7 +186,7 @@ def run_fold(model_dir: str, data_dir: str, group: str, progress: bool = False) 
         _WINDOWS.clear()  # one dataset at a time
         _WINDOWS[key] = (episodes, windows, fps)
     episodes, windows, fps = _WINDOWS[key]
-    config = dataclasses.replace(config, fps=fps)
+    config = dataclasses.replace(config, fps=fps, threads=1)
     train = [w for w in windows if w.group != group]
     test = [w for w in windows if w.group == group]
     max_prompts = max_prompts_in([e for e in episodes if split_key(e) != group])

@@ -50,6 +50,7 @@ from learning.policies.drqn.features import (
 )
 from learning.policies.drqn.configuration_drqn import DrqnConfig, saved_config
 from learning.policies.pretrained import Decision, ObservationWindow, Policy, PolicySnapshot, TrainingData
+from learning.threads import torch_threads
 
 __all__ = ["DrqnPolicy", "DrqnModel", "build_network", "fit_drqn", "q_values"]
 MODEL_FORMAT = "tlfd-drqn"
@@ -176,24 +177,6 @@ def _mirrored(images: FrameImages) -> FrameImages:
     return FrameImages(images.rgb[..., ::-1], images.depth[..., ::-1], images.audio)
 
 
-class _Threads:
-    """torch's thread count set for a block, then restored."""
-
-    def __init__(self, threads: int):
-        self.threads = threads
-
-    def __enter__(self):
-        import torch
-
-        self.before = torch.get_num_threads()
-        torch.set_num_threads(self.threads)
-
-    def __exit__(self, *exc):
-        import torch
-
-        torch.set_num_threads(self.before)
-
-
 def fit_drqn(windows: Sequence[ListeningWindow], config: DrqnConfig, max_prompts: int,
              report: Callable[[str], None] | None = None, progress: str | None = "train drqn",
              on_sync: Callable[[Any], None] | None = None):
@@ -207,7 +190,7 @@ def fit_drqn(windows: Sequence[ListeningWindow], config: DrqnConfig, max_prompts
 
     if len(windows) < 2:
         raise DatasetError(f"the DRQN needs at least 2 listening windows to learn from, got {len(windows)}")
-    with _Threads(config.threads):
+    with torch_threads(config.threads):
         torch.manual_seed(config.seed)
         rng = np.random.default_rng(config.seed)
         online = build_network(config)
@@ -538,7 +521,7 @@ class DrqnPolicy(Policy):
             return None
         import torch
 
-        with torch.no_grad(), _Threads(self.config.threads):
+        with torch.no_grad(), torch_threads(1):  # one decision, one process an episode
             self.model.network.eval()
             frames = sorted(self.features)[-self.config.max_frames:]
             sequence = torch.stack([self.features[k] for k in frames])[None]
@@ -579,7 +562,7 @@ class DrqnPolicy(Policy):
             images = FrameImages(rgb_image(perception.frames[i], boxes[i], config.image_size)[None],
                                  depth_image(depth[i], config.image_size, config)[None],
                                  self._audio_image(k)[None])
-            with torch.no_grad(), _Threads(config.threads):
+            with torch.no_grad(), torch_threads(1):
                 self.model.network.eval()
                 self.features[k] = self.model.network.encode(images)[0]
 
