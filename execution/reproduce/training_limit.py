@@ -68,11 +68,10 @@ def measure_backbone(config_fields: dict[str, Any], classes: int) -> dict[str, A
 
     from learning.perception.configuration_itr import ItrConfig
     from learning.perception.modeling_itr import build_backbone
+    from learning.threads import torch_threads
 
     config = ItrConfig.from_dict(config_fields)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.threads)
-    try:
+    with torch_threads(config.threads):
         generator = torch.Generator().manual_seed(0)
         network = build_backbone(config, classes)
         network.train()
@@ -100,8 +99,6 @@ def measure_backbone(config_fields: dict[str, Any], classes: int) -> dict[str, A
             steps += 1
         seconds = time.perf_counter() - began
         cpu = time.process_time() - cpu_began
-    finally:
-        torch.set_num_threads(threads)
     return {"samples_per_s": steps * config.batch_size / seconds, "flops_per_sample": flops,
             "threads": config.threads, "batch": config.batch_size, "steps": steps, "seconds": round(seconds, 3),
             "cpu_per_wall": round(cpu / seconds, 3)}
