@@ -33,17 +33,25 @@ class RenderPreset:
 
     ``fast`` turns off shadow maps, reflections and multisampling: on a software OpenGL
     renderer shadows cost many times the rest of a frame (``benchmarks/render_rate.py`` times both presets).
+    It also draws spheres, capsules and cylinders with 16 slices and 8 stacks instead of the model's
+    (MuJoCo's default 28 and 16). On llvmpipe a frame of these scenes costs per vertex, not per pixel
+    (a tea frame took 12.0 ms at 64x64 and 11.5 at 112x112): 16x8 drew a tea frame in 6.9 ms
+    instead of 10.3, a greeting frame in 2.4 instead of 5.9, and changed the images by 0.4 and 0.8
+    grey levels on average (0.7% and 1.8% of pixels by more than 8), at 112x112 from each scene's
+    default camera (measured 2026-12-25).
     """
 
     name: str
     shadows: bool
     reflections: bool
     multisample: bool
+    slices: int | None = None  # curved geoms' tessellation; None keeps the model's
+    stacks: int | None = None
 
     @staticmethod
     def named(name: str) -> "RenderPreset":
         if name == "fast":
-            return RenderPreset("fast", shadows=False, reflections=False, multisample=False)
+            return RenderPreset("fast", shadows=False, reflections=False, multisample=False, slices=16, stacks=8)
         if name == "full":
             return RenderPreset("full", shadows=True, reflections=True, multisample=True)
         raise UserError(f"unknown render preset {name!r}; expected one of {', '.join(PRESETS)}")
@@ -101,9 +109,12 @@ class SceneRenderer:
         self.model = model
         self.width, self.height = width, height
         self.preset = RenderPreset.named(preset)
-        saved_samples = model.vis.quality.offsamples
+        quality = model.vis.quality
+        saved = quality.offsamples, quality.numslices, quality.numstacks
         if not self.preset.multisample:
-            model.vis.quality.offsamples = 0
+            quality.offsamples = 0
+        if self.preset.slices is not None:
+            quality.numslices, quality.numstacks = self.preset.slices, self.preset.stacks
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
         except Exception as exc:  # mujoco raises several types when no GL context can be made
@@ -111,8 +122,8 @@ class SceneRenderer:
             raise RenderingUnavailable(
                 f"offscreen rendering failed with MUJOCO_GL={backend} ({exc}); {_install_hint()}"
             ) from exc
-        finally:
-            model.vis.quality.offsamples = saved_samples
+        finally:  # the context holds the meshes it built; the model is left as the caller gave it
+            quality.offsamples, quality.numslices, quality.numstacks = saved
 
     def _update(self, data: mujoco.MjData, camera: str) -> None:
         check_camera(self.model, camera)

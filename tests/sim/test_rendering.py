@@ -50,6 +50,30 @@ def test_full_preset_draws_shadows_and_reflections_that_fast_leaves_out(tea):
     assert tea.model.vis.quality.offsamples > 0, "the fast preset leaves the model's multisampling as it was"
 
 
+def test_fast_preset_draws_curved_geoms_coarser_without_changing_what_a_camera_sees():
+    """The fast look's 16x8 tessellation: the same picture to within a grey level on average, and
+    the model's own quality settings untouched for any renderer made after it."""
+    for name, info in SCENES.items():
+        scene = load_scene(name)
+        quality = scene.model.vis.quality
+        before = (quality.numslices, quality.numstacks, quality.offsamples)
+        mujoco.mj_forward(scene.model, scene.data)
+        with SceneRenderer(scene.model, 112, 112, "fast") as renderer:
+            coarse = renderer.rgb(scene.data, info.default_camera).astype(float)
+        assert (quality.numslices, quality.numstacks, quality.offsamples) == before
+        quality.offsamples = 0  # MuJoCo's own renderer with the model's tessellation, the fast flags
+        fine_renderer = mujoco.Renderer(scene.model, 112, 112)
+        quality.offsamples = before[2]
+        fine_renderer.update_scene(scene.data, camera=info.default_camera)
+        fine_renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        fine_renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        fine = fine_renderer.render().astype(float)
+        fine_renderer.close()
+        difference = np.abs(coarse - fine)
+        assert 0 < difference.mean() < 2.0, f"{name}: the coarser tessellation is drawn and barely shows"
+        assert (difference.max(axis=-1) > 8).mean() < 0.05
+
+
 def test_largest_buffer_size_renders_and_one_pixel_more_is_refused(tea):
     width, height = tea.model.vis.global_.offwidth, tea.model.vis.global_.offheight
     check_size(tea.model, width, height)
