@@ -82,7 +82,8 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
         raise ValueError("the dataset lacks the model's training or held-out demonstrations")
     classes = len(model.labels)
     episodes = [episodes_by_index[i] for i in train_ids + test_ids]
-    decisions = all_decisions(model, episodes, 0.0, progress)
+    rows: dict[int, np.ndarray] = {}  # each episode's reduced map, for every frame loss below
+    decisions = all_decisions(model, episodes, 0.0, progress, rows)
     train, test = decisions.of(train_ids), decisions.of(test_ids)
     rankings = {kind: model.record["rankings"][kind]["overall"] for kind in ("temporal", "spatial")}
     top = min(TOP, model.config.bottleneck)
@@ -108,7 +109,8 @@ def run_experiments(model: FeatureModel, episodes_by_index: dict[int, Any], out:
     maxent = fit_policy("maxent", train, rankings["temporal"][:top], classes, l2=l2)
     table: dict[str, float] = {}
     for loss in FRAME_LOSSES:
-        lossy = test if loss == 0 else all_decisions(model, [episodes_by_index[i] for i in test_ids], loss, progress)
+        lossy = test if loss == 0 else all_decisions(model, [episodes_by_index[i] for i in test_ids], loss, progress,
+                                                     rows)
         table[f"{loss:.0%}"] = accuracy(maxent, lossy, rankings["temporal"][:top])
     results["table1_frame_loss"] = table
     say(f"Table I (frame loss, maxent, top {top} temporal): " + ", ".join(f"{k}: {100 * v:.0f}%"

@@ -120,11 +120,24 @@ def episode_decisions(model: FeatureModel, episode: Episode, frame_loss: float =
 
 
 def all_decisions(model: FeatureModel, episodes: Sequence[Episode], frame_loss: float = 0.0,
-                  progress: bool = False) -> Decisions:
+                  progress: bool = False, rows: dict[int, np.ndarray] | None = None) -> Decisions:
+    """The decisions of ``episodes`` at ``frame_loss``. ``rows``, when given, holds each episode's
+    reduced map by episode index, and is filled with those it lacks: a frame loss drops frames
+    from the clips, not from the map, so one backbone pass over an episode serves every loss
+    (the experiments' frame-loss table read each held-out video five times before)."""
     from tqdm import tqdm
 
-    return concatenate_decisions([episode_decisions(model, e, frame_loss) for e in tqdm(
-        episodes, desc=f"decisions (frame loss {frame_loss:.0%})", unit="episode", disable=not progress)])
+    parts = []
+    for episode in tqdm(episodes, desc=f"decisions (frame loss {frame_loss:.0%})", unit="episode",
+                        disable=not progress):
+        if rows is None:
+            parts.append(episode_decisions(model, episode, frame_loss))
+            continue
+        if episode.index not in rows:
+            frames = read_frames(episode, model.config.image_size)
+            rows[episode.index] = model.reduced_map(frames, frames[0])
+        parts.append(episode_decisions(model, episode, frame_loss, rows=rows[episode.index]))
+    return concatenate_decisions(parts)
 
 
 def concatenate_decisions(parts: Sequence[Decisions]) -> Decisions:

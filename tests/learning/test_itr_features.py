@@ -71,6 +71,16 @@ def test_train_tea_features_writes_a_model_that_loads_and_is_the_same_for_the_sa
     assert accuracy == pytest.approx(record["metrics"]["clip_accuracy"]["rgcn"]["test"])
     np.testing.assert_allclose(model.reduced_map(test.frames[0], test.background[0]), maps[0], rtol=1e-5, atol=1e-6)
 
+    # One backbone pass an episode serves every frame loss: decisions from the remembered maps are
+    # those read from the video again.
+    rows: dict[int, np.ndarray] = {}
+    for loss in (0.0, 0.3):
+        remembered = all_decisions(model, dataset.episodes, loss, rows=rows)
+        read_again = all_decisions(model, dataset.episodes, loss)
+        for name in ("recent", "history", "actions", "episodes", "done"):
+            np.testing.assert_array_equal(getattr(remembered, name), getattr(read_again, name), err_msg=name)
+    assert sorted(rows) == [e.index for e in dataset.episodes]
+
     # The same seed gives the same model, byte for byte.
     assert _train(tiny_tea, tmp_path / "again") == 0
     first, second = _digest(folder), _digest(tmp_path / "again" / "features")
