@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from formats.errors import DatasetError, ParameterError, UserError
+from formats.jsonfile import read_json_object
 from learning.demonstrations import load_dataset, split_groups, split_key
 from learning.policies.factory import DEFAULT_POLICY, policy_class
 from learning.policies.pretrained import TrainingData
@@ -62,7 +63,8 @@ PERCEPTIONS = ("none", "srl")
 def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: Any | None = None,
                 report: Callable[[str], None] | None = None, policy: str = DEFAULT_POLICY,
                 perception: str = "none", perception_config: Any | None = None, features: bool = False,
-                features_config: Any | None = None, segments: str | Path | None = None) -> Path:
+                features_config: Any | None = None, segments: str | Path | None = None,
+                features_from: str | Path | None = None) -> Path:
     """Learn a ``policy`` (default the ITBN-RM) from the training groups of ``data_dir``; save it in ``out_dir``.
 
     The policy is trained into a fresh hidden folder beside ``out_dir``, which replaces ``out_dir``
@@ -79,6 +81,12 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
 
     ``segments``: a segments folder of ``data_dir`` (``tlfd segment``) whose segments replace the
     dataset's own labels (:func:`learning.segmentation.io.with_segments`).
+
+    ``features_from`` (with ``features``): a model folder trained with ``features`` on the same
+    dataset (and segments), whose feature model is copied instead of trained again: training is
+    deterministic, so it is the model this call would train with the same ``features_config``
+    (which must then equal the copied model's, or be ``None``). Another policy on the same
+    features (the GTI-like baseline beside the max-entropy policy) costs its own training only.
     """
     if perception not in PERCEPTIONS:
         raise ParameterError("perception", f"must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
@@ -86,6 +94,8 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     if cls.needs_features and not features:
         raise UserError(f"the {policy} policy chooses from the video features: train them with it (features=True)")
     config = config if config is not None else cls.default_config()
+    if features_from is not None and not features:
+        raise UserError("features_from needs features=True (--features-from needs --features)")
     dataset = load_dataset(data_dir, task)
     if segments is not None:
         from learning.segmentation.io import read_header, with_segments
@@ -113,7 +123,10 @@ def train_model(task: str, data_dir: str | Path, out_dir: str | Path, config: An
     try:
         if perception == "srl":
             config = _train_srl(data, staging, config, perception_config, shown)
-        if features:
+        if features and features_from is not None:
+            data = dataclasses.replace(data, features=_copy_features(data, staging, features_config,
+                                                                     Path(features_from), shown))
+        elif features:
             data = dataclasses.replace(data, features=_train_features(data, staging, features_config, shown))
         cls.train(data, staging, config, shown)
         _replace_folder(staging, target)
@@ -155,6 +168,35 @@ def _train_features(data: TrainingData, folder: Path, config: Any, report: Calla
     model = train_features(data.dataset.episodes, data.dataset.labels, config, report, pictures=target)
     model.save(target)
     data.info["features"] = {"kind": "itr", "split": model.record["split"]}
+    return model
+
+
+def _copy_features(data: TrainingData, folder: Path, config: Any, source: Path,
+                   report: Callable[[str], None] | None) -> Any:
+    """The feature model of the model folder ``source`` into ``folder/features``, after checking that
+    it is the one :func:`_train_features` would train here: the same dataset (folder and seed),
+    the same segments, the same configuration."""
+    from learning.perception.configuration_itr import ItrConfig
+    from learning.perception.modeling_itr import FeatureModel
+
+    features = source / "features"
+    if not (features / "features.json").is_file():
+        raise UserError(f"{source}: no video features to take (train it with --features)")
+    trained = read_json_object(source / "model.json", UserError).get("training", {})
+    here = data.info
+    for field in ("dataset", "dataset_seed", "segments"):
+        if trained.get(field) != here.get(field):
+            raise UserError(f"{source}: its features were trained on {field} {trained.get(field)!r}, "
+                            f"not {here.get(field)!r}; train them again (--features without --features-from)")
+    model = FeatureModel.load(features)
+    wanted = config if config is not None else ItrConfig()
+    if model.config.to_dict() != wanted.to_dict():
+        raise UserError(f"{source}: its features' configuration is not the one asked for; "
+                        "train them again (--features without --features-from)")
+    shutil.copytree(features, folder / "features")
+    data.info["features"] = {"kind": "itr", "split": model.record["split"], "from": str(source.resolve())}
+    if report is not None:
+        report(f"features: the feature model of {source} (the same dataset and configuration), not trained again")
     return model
 
 

@@ -41,6 +41,10 @@ def register(subparsers) -> None:
                             "(a backbone CNN, ITR graphs, an R-GCN, erasure and spatial rankings) into MODEL/features")
     train.add_argument("--features-config", type=Path, default=None,
                        help="with --features: a JSON file of ItrConfig fields to use instead of the defaults")
+    train.add_argument("--features-from", type=Path, default=None, metavar="MODEL",
+                       help="with --features: copy the feature model of MODEL (trained with --features on the same "
+                            "dataset and configuration) instead of training it again; another policy on the same "
+                            "features then costs its own training only")
     train.add_argument("--estimator", choices=("mle", "bdeu"), default=None,
                        help="parameter estimator: maximum likelihood or a BDeu prior (default: the config's, mle)")
     train.add_argument("--config", type=Path, default=None,
@@ -142,9 +146,11 @@ def run_train(args: argparse.Namespace) -> int:
         features_config = ItrConfig.load(args.features_config)
     if policy_class(args.policy).needs_features and not args.features:
         raise UserError(f"--policy {args.policy} chooses from the video features: add --features")
+    if args.features_from is not None and not args.features:
+        raise UserError("--features-from needs --features")
     train_model(args.task, args.data, args.out, config, report=print, policy=args.policy,
                 perception=args.perception, features=args.features, features_config=features_config,
-                segments=args.segments)
+                segments=args.segments, features_from=args.features_from)
     return 0
 
 

@@ -241,11 +241,17 @@ def build_stages(configs: dict[str, dict[str, Any]], seed: int) -> list[Stage]:
                   (f"{prefix}_data", f"{prefix}_model"), estimate_s=105),
         ]
         if order == "canonical":
+            # The GTI-like baseline on the max-entropy policy's features when its features' config is
+            # theirs: the same deterministic training, so its model is copied, not trained again.
+            shared = c["tea_gti"]["features"] == c["tea_canonical_model"]["features"]
             stages.append(Stage(
-                "tea_gti", "tea", _tea_gti, c["tea_gti"], 0,
-                "tlfd train tea --features --policy gti --data stages/tea_canonical_data/data "
-                "--out stages/tea_gti/model; tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model "
-                "--data stages/tea_canonical_data/data", ("tea_canonical_data",), estimate_s=300))
+                "tea_gti", "tea", _tea_gti, {**c["tea_gti"], "features_from": "tea_canonical_model" if shared else None},
+                0, "tlfd train tea --features --policy gti --data stages/tea_canonical_data/data "
+                + ("--features-from stages/tea_canonical_model/model " if shared else "")
+                + "--out stages/tea_gti/model; tlfd evaluate tea --frame-loss 0 --model stages/tea_gti/model "
+                "--data stages/tea_canonical_data/data",
+                ("tea_canonical_data",) + (("tea_canonical_model",) if shared else ()),
+                estimate_s=100 if shared else 200))
     rollouts = (("tea_canonical_rollout", "tea_canonical_model"), ("tea_rollout", "tea_model"),
                 ("tea_rollout_frame_drop", "tea_model"), ("tea_rollout_grasp_slip", "tea_model"))
     for name, model in rollouts:
@@ -505,7 +511,8 @@ def _tea_gti(context: StageContext) -> dict[str, Any]:
     data = _data(context, "tea_canonical_data")
     model = train_model("tea", data, context.folder / "model", _config(GtiConfig, c["gti"], "tea_gti.gti"),
                         report=context.report, policy="gti", features=True,
-                        features_config=_config(ItrConfig, c["features"], "tea_gti.features"))
+                        features_config=_config(ItrConfig, c["features"], "tea_gti.features"),
+                        features_from=_model(context, c["features_from"]) if c.get("features_from") else None)
     return evaluate_policies(model, _tea_episodes(data), 0.0)
 
 

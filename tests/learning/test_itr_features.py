@@ -91,6 +91,22 @@ def test_train_tea_features_writes_a_model_that_loads_and_is_the_same_for_the_sa
     assert record == record_again
     assert (folder / "policies.json").read_bytes() == (tmp_path / "again" / "features" / "policies.json").read_bytes()
 
+    # Another policy on the same features takes them from the model instead of training them again;
+    # features trained with another configuration are refused.
+    config = tmp_path / "m-itr.json"
+    assert main(["train", "tea", "--features", "--policy", "bc", "--features-config", str(config), "--features-from",
+                 str(tmp_path / "m"), "--data", str(tiny_tea), "--out", str(tmp_path / "bc")]) == 0
+    taken_digest = _digest(tmp_path / "bc" / "features")
+    for name in ("backbone.pt", "gcn.pt", "spatial.pt"):
+        assert taken_digest[name] == first[name], name
+    taken = json.loads((tmp_path / "bc" / "model.json").read_text())["training"]["features"]
+    assert taken["from"] == str((tmp_path / "m").resolve()) and taken["split"] == split
+    other = tmp_path / "other-itr.json"
+    TINY.__class__(**{**TINY.to_dict(), "epochs": 3}).save(other)
+    assert main(["train", "tea", "--features", "--features-config", str(other), "--features-from", str(tmp_path / "m"),
+                 "--data", str(tiny_tea), "--out", str(tmp_path / "refused")]) == 2
+    assert not (tmp_path / "refused").exists()
+
     # The fitted policies score the held-out demonstrator's decisions, with frames lost.
     assert main(["evaluate", "tea", "--model", str(tmp_path / "m"), "--data", str(tiny_tea),
                  "--frame-loss", "0.2"]) == 0
