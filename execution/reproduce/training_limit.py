@@ -108,6 +108,15 @@ def training_limit(record: Any, result: dict[str, Any], model_out: str | None) -
     """Fill ``result`` (:func:`execution.reproduce.limits.stage_limit`'s) for a training stage whose
     command's ``--out`` is ``model_out`` (relative to the run's folder, or absolute)."""
     out = record.folder.parent.parent  # OUT/stages/NAME
+    model_json = out / model_out / "model.json" if model_out is not None else None
+    try:
+        taken = (read_json_object(model_json, UserError).get("training", {}).get("features") or {}).get("from") \
+            if model_json is not None and model_json.is_file() else None
+    except UserError:
+        taken = None
+    if taken:  # --features-from: the backbone's loop ran in the stage it came from, not here
+        result["note"] = f"no limit: its features were copied from {Path(taken).parent.name}'s model, not trained here"
+        return result
     work = backbone_work(out / model_out / "features") if model_out is not None else None
     if work is None:
         result["note"] = ("no limit: its trainer does not record its samples, epochs and loop time (only the "

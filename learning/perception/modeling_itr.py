@@ -52,6 +52,7 @@ from formats.jsonfile import read_json_object
 from learning.demonstrations import split_groups, split_key
 from learning.perception.configuration_itr import ItrConfig
 from learning.perception.itr_graph import RELATION_TYPES, Events, ItrGraph, extract_events, feature_thresholds, graph_of
+from learning.threads import torch_threads
 
 FORMAT = "tlfd-itr-features"
 VERSION = 1
@@ -568,8 +569,13 @@ def train_features(episodes: Sequence[Episode], labels: Sequence[str], config: I
     demonstrations only); the held-out demonstrators give the clip accuracies. With ``pictures``,
     the two PNGs are drawn into that folder (when matplotlib is installed)."""
     config = config or ItrConfig()
+    with torch_threads(config.threads):  # the caller's count again afterwards
+        return _train_features(episodes, labels, config, report, progress, pictures)
+
+
+def _train_features(episodes: Sequence[Episode], labels: Sequence[str], config: ItrConfig,
+                    report: Callable[[str], None] | None, progress: bool, pictures: Path | None) -> FeatureModel:
     torch = _torch()
-    torch.set_num_threads(config.threads)
     started = time.perf_counter()
     say = report or (lambda line: None)
     episodes = [e for e in episodes if e.success]

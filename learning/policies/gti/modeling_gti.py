@@ -193,11 +193,10 @@ def train_gti(episodes: Sequence[Episode], labels: Sequence[str], fps: float, co
     from tqdm import tqdm
 
     from learning.perception.modeling_itr import read_frames
+    from learning.threads import torch_threads
 
     began = time.perf_counter()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.threads)
-    try:
+    with torch_threads(config.threads):
         videos = {e.index: read_frames(e, config.image_size) for e in episodes}
         torch.manual_seed(config.seed)
         rng = np.random.default_rng(config.seed)
@@ -246,8 +245,6 @@ def train_gti(episodes: Sequence[Episode], labels: Sequence[str], fps: float, co
         figures = {"train_decision_accuracy": float((chosen == classes).mean()), "pairs": len(classes),
                    "goal_bank": len(bank_labels), "reconstruction": reconstruction.item(), "kl": kl.item(),
                    "train_s": round(time.perf_counter() - began, 1)}
-    finally:
-        torch.set_num_threads(threads)
     if report is not None:
         report(f"gti: ResNet-18 encoder and cVAE planner on {len(episodes)} demonstrations "
                f"({figures['pairs']} observation-goal pairs) in {figures['train_s']:.0f} s; "
