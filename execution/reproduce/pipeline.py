@@ -97,11 +97,11 @@ QUICK_CHANGES: dict[str, dict[str, Any]] = {
     "drqn_model": {"drqn": {"epochs": 2}},
     "drqn_loo": {"folds": 2},
     "drqn_rollout": {"episodes": 4},
-    "tea_canonical_data": {"episodes": 8},
+    "tea_canonical_data": {"episodes": 4},  # one a demonstrator: three to train on, one held out
     "tea_canonical_model": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20}},
     "tea_canonical_experiments": {"draws": 1},
     "tea_canonical_rollout": {"episodes": 1},
-    "tea_data": {"episodes": 8},
+    "tea_data": {"episodes": 4},
     "tea_model": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20}},
     "tea_experiments": {"draws": 1},
     "tea_gti": {"features": {"epochs": 4, "gcn_epochs": 20, "spatial_epochs": 20},
