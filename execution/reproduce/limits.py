@@ -115,6 +115,21 @@ WHY = {
     "training": "the epochs of its networks on this CPU",
     "other": "replaying held-out sessions or sweeping settings",
 }
+# What an evaluation's time is, by an option of its command (the first that it has).
+WHY_EVALUATION = (
+    ("--loo", "a DRQN trained for each left-out participant on the others' sessions, then scored on the "
+              "left-out one's decisions"),
+    ("--experiments", "the backbone over every demonstration's frames, then the sweep's policies fitted over "
+                      "feature counts, demonstration counts and draws"),
+)
+
+
+def _why(record: StageRecord, kind: str) -> str:
+    if kind == "other":
+        for option, why in WHY_EVALUATION:
+            if option in (record.command or "").split():
+                return why
+    return WHY[kind]
 
 
 def slowest_lines(records: Mapping[str, StageRecord], limits: Mapping[str, dict[str, Any]] | None = None,
@@ -127,11 +142,14 @@ def slowest_lines(records: Mapping[str, StageRecord], limits: Mapping[str, dict[
     for record in sorted(records.values(), key=lambda r: r.wall_s, reverse=True)[:count]:
         limit = limits[record.name] if limits is not None else stage_limit(record, records)
         text = (f"- `{record.name}`: {record.wall_s / 60:.1f} min, {record.wall_s / total:.0%} of the stage time; "
-                f"its time is {WHY[limit['kind']]}")
+                f"its time is {_why(record, limit['kind'])}")
         if limit["ratio"] is not None and limit.get("part_s"):
             text += (f". Its network's training loop took {limit['part_s']:.0f} s of it; at the network's own "
                      f"forward+backward rate that work would take {limit['part_s'] * limit['ratio']:.0f} s "
                      f"({limit['ratio']:.0%}); the rest of the loop is augmentation and batching")
+        elif limit["ratio"] is not None and limit["ratio"] > 1 and record.cpu_s:
+            text += (f". It ran at {limit['ratio']:.2f} of its raw limit: the limit is measured on one scene "
+                     "state (generation's at the home keyframe), so it is approximate, not a bound")
         elif limit["ratio"] is not None and record.cpu_s:
             at_limit = record.cpu_s * limit["ratio"]
             text += (f". At the raw limit its work would take {at_limit:.0f} of its {record.cpu_s:.0f} CPU s "

@@ -119,3 +119,14 @@ def test_the_backbone_measurement_counts_forward_and_backward_per_frame():
     forward = 2 * (8 * 8 * 4 * 6 * 9 + 4 * 4 * 8 * 4 * 9 + 4 * 4 * 4 * 8 + 4 * 3)
     assert 2 * forward <= measured["flops_per_sample"] <= 3 * forward
     assert measured["samples_per_s"] > 0 and measured["steps"] >= 3 and measured["batch"] == 4
+
+
+def test_a_slowest_stage_line_says_what_an_evaluation_does_and_a_rate_above_its_limit_is_no_bound(tmp_path):
+    records = _records(tmp_path)
+    records["drqn_loo"] = _record("drqn_loo", "tlfd evaluate greeting --loo --model m --data d", 900.0, 1700.0, {},
+                                  tmp_path)
+    records["tea_data"].results["frames"] = 30000  # 60 frames per CPU s against a raw 50
+    lines = {line.split("`")[1]: line for line in slowest_lines(records, count=3)}
+    assert "a DRQN trained for each left-out participant" in lines["drqn_loo"]
+    assert "1.20 of its raw limit" in lines["tea_data"] and "approximate" in lines["tea_data"]
+    assert "would take" not in lines["tea_data"]
