@@ -146,8 +146,6 @@ def run_train(args: argparse.Namespace) -> int:
         features_config = ItrConfig.load(args.features_config)
     if policy_class(args.policy).needs_features and not args.features:
         raise UserError(f"--policy {args.policy} chooses from the video features: add --features")
-    if args.features_from is not None and not args.features:
-        raise UserError("--features-from needs --features")
     train_model(args.task, args.data, args.out, config, report=print, policy=args.policy,
                 perception=args.perception, features=args.features, features_config=features_config,
                 segments=args.segments, features_from=args.features_from)
